@@ -1,0 +1,1 @@
+"""Controllers for handeye-hal, registered under the ``handeye_hal.controllers`` group."""

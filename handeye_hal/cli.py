@@ -1,0 +1,152 @@
+"""The ``handeye`` command line.
+
+Sub-commands of the core: ``run``, ``list``, ``check``. Plug-in distributions add their
+own (``fmu``, ``valve``, ``bench`` ...) through the ``handeye_hal.commands`` entry-point
+group: each entry point is a function ``register(subparsers)`` that adds a parser whose
+``func`` default takes the parsed arguments and returns an exit code.
+
+Bad input exits with status 2 and a one-line message; ``--debug`` shows the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import difflib
+import importlib.metadata
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from handeye_hal import __version__
+from handeye_hal.errors import HandeyeError, PluginNotFoundError
+from handeye_hal.registry import GROUPS, default_registry
+
+__all__ = ["main"]
+
+COMMANDS_GROUP = "handeye_hal.commands"
+
+log = logging.getLogger(__name__)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from handeye_hal.runner import run_scenario
+    from handeye_hal.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, args.set, seed=args.seed)
+    if args.out is None:
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        out = Path("runs") / f"{scenario.name}-{stamp}"
+    else:
+        out = Path(args.out)
+    result = run_scenario(scenario, out, realtime=True if args.realtime else None,
+                          progress=not args.no_progress)
+    print(f"{result.status}: {result.ticks} ticks, {result.sim_time:.3f} s simulated in "
+          f"{result.wall_time:.2f} s wall ({result.overruns} overruns)")
+    print(f"outputs in {result.directory}/ (metrics.json, log.csv, plots/, manifest.json)")
+    if result.metrics:
+        print(json.dumps(result.metrics, indent=2))
+    return 0 if result.status == "completed" else 130
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    for kind in GROUPS:
+        plugins = default_registry.plugins(kind)
+        print(f"{kind}:")
+        if not plugins:
+            print("  (none)")
+        for name in sorted(plugins):
+            info = plugins[name]
+            print(f"  {name:<20} {info.distribution:<22} {info.target}")
+    return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from handeye_hal.testing.conformance import check_plugin
+
+    kinds = [args.kind] if args.kind else [i.kind for i in default_registry.find_kind(args.name)]
+    if not kinds:
+        every = sorted({n for kind in GROUPS for n in default_registry.plugins(kind)})
+        close = difflib.get_close_matches(args.name, every, n=1, cutoff=0.5)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise PluginNotFoundError(f"no plug-in named {args.name!r}{hint} "
+                                  "(`handeye list` shows all)")
+    failed = 0
+    for kind in kinds:
+        report = check_plugin(kind, args.name)
+        for check, problem in report.results:
+            mark = "ok  " if problem is None else "FAIL"
+            print(f"{mark} {check}" + (f"\n     {problem}" if problem else ""))
+        print(f"{report.subject}: {'conforms' if report.ok else 'DOES NOT CONFORM'} "
+              f"({len(report.results) - len(report.problems)}/{len(report.results)} checks)")
+        failed += not report.ok
+    return 1 if failed else 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="handeye",
+        description="Simulate, drive and test hand-eye robot rigs from scenario files.",
+    )
+    parser.add_argument("--version", action="version", version=f"handeye-hal {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress messages")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    run = sub.add_parser("run", help="run a scenario and write its run directory",
+                         description="Run a scenario file; outputs go to a run directory.")
+    run.add_argument("scenario", type=Path, help="scenario TOML file")
+    run.add_argument("--out", help="run directory (default runs/<name>-<timestamp>)")
+    run.add_argument("--seed", type=int, help="replace the scenario's seed")
+    run.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a scenario value, e.g. --set plant.joints=3 "
+                          "(VALUE is TOML; repeatable)")
+    run.add_argument("--realtime", action="store_true", help="pace the loop to wall-clock time")
+    run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    run.set_defaults(func=_cmd_run)
+
+    lst = sub.add_parser("list", help="list registered plug-ins by kind",
+                         description="List every registered plug-in with its distribution.")
+    lst.set_defaults(func=_cmd_list)
+
+    check = sub.add_parser("check", help="run the conformance checker on a plug-in",
+                           description="Build a registered plug-in with its default "
+                                       "parameters and check it against its interface.")
+    check.add_argument("name", help="plug-in name (see `handeye list`) or module:Class")
+    check.add_argument("--kind", choices=list(GROUPS), help="plug-in kind, if ambiguous")
+    check.set_defaults(func=_cmd_check)
+
+    for ep in importlib.metadata.entry_points(group=COMMANDS_GROUP):
+        try:
+            ep.load()(sub)
+        except Exception as exc:  # a broken extension must not break the core commands
+            log.warning("command extension %s failed to load: %s", ep.name, exc)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    console = logging.StreamHandler(sys.stderr)
+    console.setLevel(logging.INFO if args.verbose else logging.WARNING)
+    console.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    # The root logger passes INFO on so that each run's run.log gets it; the console
+    # shows it only with --verbose.
+    logging.basicConfig(level=logging.INFO, handlers=[console])
+    try:
+        return int(args.func(args))
+    except HandeyeError as exc:
+        if args.debug:
+            raise
+        message = str(exc).replace("\n", " ")
+        print(f"handeye: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("handeye: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,165 @@
+"""Bind a table of configuration values to a plug-in's keyword-only parameters.
+
+A plug-in declares its parameters as keyword-only constructor arguments with type
+annotations and defaults; that signature *is* its schema. Values are checked against the
+annotations, unit suffixes are converted to SI, unknown keys are errors that suggest the
+closest name, and every message names the key path.
+
+>>> def make(*, gain: float = 1.0, period: float) -> None: ...
+>>> bind_parameters(make, {"period_ms": 20}, path="controller")
+{'period': 0.02, 'gain': 1.0}
+>>> bind_parameters(make, {"gian": 2, "period": 1}, path="controller")
+Traceback (most recent call last):
+...
+handeye_hal.errors.ConfigError: controller.gian: unknown key; did you mean 'gain'? (accepted: gain, period)
+"""
+
+from __future__ import annotations
+
+import difflib
+import enum
+import inspect
+import types
+import typing
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+from handeye_hal.errors import ConfigError
+from handeye_hal.units import split_unit
+
+__all__ = ["bind_parameters", "parameter_specs"]
+
+_MISSING = inspect.Parameter.empty
+
+
+def parameter_specs(factory: Callable[..., Any]) -> dict[str, inspect.Parameter]:
+    """Return the keyword-only parameters of ``factory`` (a class or a function) by name."""
+    target = factory.__init__ if inspect.isclass(factory) else factory
+    signature = inspect.signature(target)
+    return {
+        name: p for name, p in signature.parameters.items() if p.kind is p.KEYWORD_ONLY
+    }
+
+
+def _type_hints(factory: Callable[..., Any]) -> dict[str, Any]:
+    target = factory.__init__ if inspect.isclass(factory) else factory
+    try:
+        return typing.get_type_hints(target)
+    except Exception:  # unresolvable annotations: fall back to no checking
+        return {}
+
+
+def bind_parameters(
+    factory: Callable[..., Any], values: Mapping[str, Any], *, path: str
+) -> dict[str, Any]:
+    """Check ``values`` against ``factory``'s keyword-only parameters; return SI kwargs.
+
+    Defaults fill the parameters not given, so the result is the complete, resolved set.
+
+    Raises
+    ------
+    ConfigError
+        Unknown key, wrong type, a value given twice (with and without a unit suffix), or a
+        required parameter missing. The message names ``path.key``.
+    """
+    specs = parameter_specs(factory)
+    hints = _type_hints(factory)
+    bound: dict[str, Any] = {}
+    source: dict[str, str] = {}
+    for key, value in values.items():
+        name, factor = (key, None) if key in specs else split_unit(key)
+        if name not in specs:
+            close = difflib.get_close_matches(name, list(specs), n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            accepted = ", ".join(specs) or "none"
+            raise ConfigError(f"unknown key{hint} (accepted: {accepted})", path=f"{path}.{key}")
+        if name in bound:
+            raise ConfigError(
+                f"given twice, as {source[name]!r} and {key!r}; keep one", path=f"{path}.{key}"
+            )
+        annotation = hints.get(name, Any)
+        converted = coerce(value, annotation, f"{path}.{key}")
+        if factor is not None:
+            converted = _scale(converted, factor, f"{path}.{key}")
+        bound[name] = converted
+        source[name] = key
+    for name, spec in specs.items():
+        if name not in bound:
+            if spec.default is _MISSING:
+                raise ConfigError("required key is missing", path=f"{path}.{name}")
+            bound[name] = spec.default
+    return bound
+
+
+def coerce(value: Any, annotation: Any, path: str) -> Any:
+    """Return ``value`` checked against (and lightly converted to) ``annotation``."""
+    if annotation is Any or annotation is inspect.Parameter.empty:
+        return value
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        options = [a for a in args if a is not type(None)]
+        errors = []
+        for option in options:
+            try:
+                return coerce(value, option, path)
+            except ConfigError as exc:
+                errors.append(exc.detail)
+        raise ConfigError(errors[0] if len(errors) == 1 else " or ".join(errors), path=path)
+    if origin is typing.Literal:
+        if value not in args:
+            choices = ", ".join(repr(a) for a in args)
+            raise ConfigError(f"expected one of {choices}, got {value!r}", path=path)
+        return value
+    if origin in (tuple, list, Sequence) or annotation in (tuple, list):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"expected an array, got {_describe(value)}", path=path)
+        item_type = args[0] if args else Any
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(args) != len(value):
+                raise ConfigError(
+                    f"expected an array of {len(args)} values, got {len(value)}", path=path
+                )
+            return tuple(coerce(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=False)))
+        return tuple(coerce(v, item_type, f"{path}[{i}]") for i, v in enumerate(value))
+    if origin in (dict, Mapping) or annotation in (dict, Mapping):
+        if not isinstance(value, Mapping):
+            raise ConfigError(f"expected a table, got {_describe(value)}", path=path)
+        return dict(value)
+    if inspect.isclass(annotation) and issubclass(annotation, enum.Enum):
+        try:
+            return annotation(value)
+        except ValueError:
+            choices = ", ".join(repr(m.value) for m in annotation)
+            raise ConfigError(f"expected one of {choices}, got {value!r}", path=path) from None
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"expected a number, got {_describe(value)}", path=path)
+        return float(value)
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"expected an integer, got {_describe(value)}", path=path)
+        return value
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"expected true or false, got {_describe(value)}", path=path)
+        return value
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"expected a string, got {_describe(value)}", path=path)
+        return value
+    return value
+
+
+def _scale(value: Any, factor: float, path: str) -> Any:
+    if isinstance(value, float):
+        return value * factor
+    if isinstance(value, tuple) and all(isinstance(v, float) for v in value):
+        return tuple(v * factor for v in value)
+    raise ConfigError("a unit suffix needs a real-valued parameter", path=path)
+
+
+def _describe(value: Any) -> str:
+    kind = {str: "string", bool: "boolean", int: "integer", float: "number", list: "array",
+            dict: "table"}.get(type(value), type(value).__name__)
+    return f"{kind} {value!r}"

@@ -1,0 +1,121 @@
+"""The :class:`Plant` interface: a simulated world that owns its devices, and :class:`DeviceSet`."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+
+from handeye_hal.arrays import FloatArray
+from handeye_hal.devices import Camera, Gripper, PressureValve, Robot
+from handeye_hal.types import RigDescription
+
+__all__ = ["DeviceSet", "Plant", "Steppable"]
+
+
+@dataclass(frozen=True)
+class DeviceSet:
+    """The devices of a rig, by role; a role is None when the rig lacks it."""
+
+    robot: Robot | None = None
+    camera: Camera | None = None
+    valves: PressureValve | None = None
+    gripper: Gripper | None = None
+
+    def overridden_by(self, other: DeviceSet) -> DeviceSet:
+        """Return this set with every role that ``other`` provides replaced by ``other``'s."""
+        changes = {
+            role: getattr(other, role)
+            for role in ("robot", "camera", "valves", "gripper")
+            if getattr(other, role) is not None
+        }
+        return replace(self, **changes)
+
+    def present(self) -> dict[str, Any]:
+        """Return the roles that are filled, as a name -> device mapping."""
+        return {
+            role: device
+            for role in ("robot", "camera", "valves", "gripper")
+            if (device := getattr(self, role)) is not None
+        }
+
+    def describe(self, control_period: float) -> RigDescription:
+        """Build the :class:`RigDescription` a controller is given."""
+        robot, valves = self.robot, self.valves
+        return RigDescription(
+            control_period=control_period,
+            joint_names=robot.joint_names if robot else (),
+            joint_limits=robot.joint_limits if robot else None,
+            command_modes=robot.command_modes if robot else frozenset(),
+            valve_channels=valves.channel_names if valves else (),
+            pressure_range=valves.pressure_range if valves else (0.0, 0.0),
+            pressure_bits=valves.resolution_bits if valves else 0,
+            camera=self.camera.intrinsics if self.camera else None,
+            has_gripper=self.gripper is not None,
+        )
+
+
+class Steppable(ABC):
+    """Something the simulated clock advances: a plant, or a lock-step hardware link."""
+
+    @abstractmethod
+    def step(self, dt: float) -> None:
+        """Advance by ``dt`` seconds."""
+
+
+class Plant(Steppable):
+    """A simulated world: it owns its devices, steps time and knows the ground truth.
+
+    Ground truth (``truth()``) is for tasks and metrics only; the runner never hands it to a
+    controller. Implementations raise :class:`~handeye_hal.errors.SimulationDivergedError`
+    from :meth:`step` when the state becomes non-finite or leaves its physical range.
+    """
+
+    @property
+    @abstractmethod
+    def time(self) -> float:
+        """Simulated time [s] since the last reset."""
+
+    @property
+    @abstractmethod
+    def devices(self) -> DeviceSet:
+        """The plant's devices (not yet activated)."""
+
+    @abstractmethod
+    def reset(self, seed: int | None = None) -> None:
+        """Return to the initial state; ``seed`` re-seeds every noise source."""
+
+    @abstractmethod
+    def step(self, dt: float) -> None:
+        """Advance the simulation by ``dt`` seconds with the current device inputs."""
+
+    @abstractmethod
+    def get_state(self) -> Mapping[str, FloatArray]:
+        """Return a snapshot of the complete state (arrays, safe to store as ``.npz``)."""
+
+    @abstractmethod
+    def set_state(self, state: Mapping[str, FloatArray]) -> None:
+        """Restore a snapshot returned by :meth:`get_state`."""
+
+    def truth(self) -> dict[str, FloatArray]:
+        """Ground-truth quantities by name (arrays, SI), for metrics only."""
+        return {}
+
+    def close(self) -> None:
+        """Close every device the plant owns; idempotent."""
+        for device in self.devices.present().values():
+            device.close()
+
+    def __enter__(self) -> Plant:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def copy_state(state: Mapping[str, Any]) -> dict[str, FloatArray]:
+    """Deep-copy a snapshot so later simulation cannot alter it."""
+    return {key: np.array(value, dtype=float) for key, value in state.items()}

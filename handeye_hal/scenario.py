@@ -1,0 +1,329 @@
+"""Scenario files: TOML -> validated, frozen :class:`Scenario` with every value in SI.
+
+A scenario names a plant (or drivers), a controller and a task, each with its parameters
+beside its ``name``::
+
+    name = "quickstart"
+    duration = 10.0          # s
+    period_ms = 20           # converted to period = 0.02 s
+    seed = 1
+
+    [plant]
+    name = "fake-arm"
+    joints = 2
+
+    [controller]
+    name = "joint-p"
+
+    [task]
+    name = "joint-sine"
+    amplitude_deg = 30
+
+Plug-in parameters are checked against the plug-in's own signature at load time.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any
+
+from handeye_hal.errors import ConfigError, HandeyeError
+from handeye_hal.params import bind_parameters
+from handeye_hal.registry import Registry, default_registry
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["PluginConfig", "RecordingConfig", "Scenario", "apply_overrides", "load_scenario",
+           "parse_scenario"]
+
+
+@dataclass(frozen=True)
+class PluginConfig:
+    """A plug-in choice: kind (``"plants"`` ...), name and its bound SI parameters."""
+
+    kind: str
+    name: str
+    params: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+
+
+@dataclass(frozen=True)
+class RecordingConfig:
+    """What a run writes.
+
+    Attributes
+    ----------
+    plots : bool
+        Write PNG plots at the end of the run.
+    flush_interval : float
+        Longest time between writes of the log to disk [s of wall time].
+    """
+
+    plots: bool = True
+    flush_interval: float = 0.5
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario; every time is in seconds.
+
+    Attributes
+    ----------
+    name, description : str
+    seed : int
+        Seeds the plant, the controller and the task.
+    duration : float
+        Longest simulated time [s]; a task may finish earlier.
+    period : float
+        Control period [s].
+    realtime : bool
+        Pace the loop to wall-clock time.
+    plant : PluginConfig or None
+        None when every device comes from drivers.
+    drivers : tuple of PluginConfig
+    controller, task : PluginConfig
+    recording : RecordingConfig
+    source : Path or None
+        The file the scenario was read from.
+    """
+
+    name: str
+    duration: float
+    period: float
+    controller: PluginConfig
+    task: PluginConfig
+    plant: PluginConfig | None = None
+    drivers: tuple[PluginConfig, ...] = ()
+    seed: int = 0
+    realtime: bool = False
+    description: str = ""
+    recording: RecordingConfig = RecordingConfig()
+    source: Path | None = None
+
+    @property
+    def n_ticks(self) -> int:
+        return math.floor(self.duration / self.period + 1e-9)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the resolved scenario as plain TOML-ready data (SI keys, defaults filled)."""
+        out: dict[str, Any] = {
+            "name": self.name,
+            "description": self.description,
+            "seed": self.seed,
+            "duration": self.duration,
+            "period": self.period,
+            "realtime": self.realtime,
+        }
+        if self.plant is not None:
+            out["plant"] = _plugin_dict(self.plant)
+        if self.drivers:
+            out["drivers"] = [_plugin_dict(d) for d in self.drivers]
+        out["controller"] = _plugin_dict(self.controller)
+        out["task"] = _plugin_dict(self.task)
+        out["recording"] = {"plots": self.recording.plots,
+                            "flush_interval": self.recording.flush_interval}
+        return out
+
+
+def _plugin_dict(config: PluginConfig) -> dict[str, Any]:
+    return {"name": config.name, **{k: _plain(v) for k, v in config.params.items()
+                                    if _plain(v) is not None}}
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    if hasattr(value, "value") and not isinstance(value, (int, float, str, bool)):
+        return value.value  # enums
+    if isinstance(value, Mapping):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def _top_level(
+    *,
+    name: str,
+    duration: float,
+    period: float,
+    seed: int = 0,
+    realtime: bool = False,
+    description: str = "",
+) -> None:
+    """Schema of the scenario's top-level keys (plug-in tables are handled apart)."""
+
+
+def _recording(*, plots: bool = True, flush_interval: float = 0.5) -> None:
+    """Schema of the ``[recording]`` table."""
+
+
+_SECTIONS = ("plant", "drivers", "controller", "task", "recording")
+
+
+def load_scenario(
+    path: str | Path,
+    overrides: Sequence[str] = (),
+    *,
+    seed: int | None = None,
+    registry: Registry | None = None,
+) -> Scenario:
+    """Read, override and validate a scenario file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The TOML file.
+    overrides : sequence of str
+        ``"dotted.key=value"`` strings applied before validation (``value`` is TOML).
+    seed : int, optional
+        Replaces the file's seed.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read or parsed (line and column given), or any value is wrong.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"cannot read scenario {str(path)!r}: {exc.strerror}") from exc
+    try:
+        raw = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{path}: malformed TOML: {exc}") from exc
+    raw = apply_overrides(raw, overrides)
+    if seed is not None:
+        raw["seed"] = seed
+    return parse_scenario(raw, source=path, registry=registry)
+
+
+def parse_scenario(
+    raw: Mapping[str, Any], *, source: Path | None = None, registry: Registry | None = None
+) -> Scenario:
+    """Validate already-parsed scenario data (see :func:`load_scenario`)."""
+    registry = registry or default_registry
+    top = {k: v for k, v in raw.items() if k not in _SECTIONS}
+    fields = bind_parameters(_top_level, top, path="scenario")
+    if fields["duration"] <= 0:
+        raise ConfigError(f"must be > 0 s, got {fields['duration']}", path="scenario.duration")
+    if not 0 < fields["period"] <= fields["duration"]:
+        raise ConfigError(
+            f"must be > 0 s and at most the duration ({fields['duration']} s), "
+            f"got {fields['period']}",
+            path="scenario.period",
+        )
+    if fields["seed"] < 0:
+        raise ConfigError(f"must be >= 0, got {fields['seed']}", path="scenario.seed")
+
+    plant = _plugin(raw, "plant", "plants", registry, required=False)
+    drivers_raw = raw.get("drivers", [])
+    if not isinstance(drivers_raw, list):
+        raise ConfigError("expected an array of tables ([[drivers]])", path="drivers")
+    drivers = tuple(
+        _plugin_table(table, f"drivers[{i}]", "drivers", registry)
+        for i, table in enumerate(drivers_raw)
+    )
+    if plant is None and not drivers:
+        raise ConfigError("a scenario needs a [plant] table or at least one [[drivers]] table")
+    controller = _plugin(raw, "controller", "controllers", registry, required=True)
+    task = _plugin(raw, "task", "tasks", registry, required=True)
+    assert controller is not None and task is not None  # required=True guarantees it
+    recording_raw = raw.get("recording", {})
+    if not isinstance(recording_raw, Mapping):
+        raise ConfigError("expected a table", path="recording")
+    recording = RecordingConfig(**bind_parameters(_recording, recording_raw, path="recording"))
+    if recording.flush_interval <= 0:
+        raise ConfigError("must be > 0 s", path="recording.flush_interval")
+    return Scenario(
+        plant=plant, drivers=drivers, controller=controller, task=task,
+        recording=recording, source=source, **fields,
+    )
+
+
+def _plugin(
+    raw: Mapping[str, Any], section: str, kind: str, registry: Registry, *, required: bool
+) -> PluginConfig | None:
+    table = raw.get(section)
+    if table is None:
+        if required:
+            raise ConfigError(f"missing [{section}] table with at least a 'name'", path=section)
+        return None
+    return _plugin_table(table, section, kind, registry)
+
+
+def _plugin_table(table: Any, section: str, kind: str, registry: Registry) -> PluginConfig:
+    if not isinstance(table, Mapping):
+        raise ConfigError("expected a table", path=section)
+    name = table.get("name")
+    if not isinstance(name, str):
+        raise ConfigError("expected a string naming the plug-in", path=f"{section}.name")
+    try:
+        factory = registry.load(kind, name)
+    except HandeyeError as exc:
+        raise ConfigError(str(exc), path=f"{section}.name") from exc
+    values = {k: v for k, v in table.items() if k != "name"}
+    params = bind_parameters(factory, values, path=section)
+    return PluginConfig(kind=kind, name=name, params=MappingProxyType(params))
+
+
+def apply_overrides(raw: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
+    """Return a copy of ``raw`` with ``"a.b.c=value"`` overrides applied.
+
+    ``value`` is read as a TOML value (``3``, ``0.5``, ``true``, ``"text"``, ``[1, 2]``);
+    anything that is not valid TOML is taken as a plain string. Array entries are
+    addressed by index: ``drivers.0.channel=vcan0``.
+
+    >>> apply_overrides({"plant": {"joints": 1}}, ["plant.joints=3", "seed=7"])
+    {'plant': {'joints': 3}, 'seed': 7}
+    """
+    data = _deep_copy(raw)
+    for item in overrides:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"override {item!r} is not of the form dotted.key=value")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        parts = key.strip().split(".")
+        node: Any = data
+        for depth, part in enumerate(parts[:-1]):
+            nxt = _child(node, part, ".".join(parts[: depth + 1]))
+            node = nxt
+        last = parts[-1]
+        if isinstance(node, list):
+            node[_index(node, last, key)] = value
+        else:
+            node[last] = value
+    return data
+
+
+def _child(node: Any, part: str, path: str) -> Any:
+    if isinstance(node, list):
+        return node[_index(node, part, path)]
+    if part not in node:
+        node[part] = {}
+    if not isinstance(node[part], (dict, list)):
+        raise ConfigError(f"cannot set a key inside {type(node[part]).__name__}", path=path)
+    return node[part]
+
+
+def _index(node: list[Any], part: str, path: str) -> int:
+    if not part.isdigit() or int(part) >= len(node):
+        raise ConfigError(f"expected an index below {len(node)}, got {part!r}", path=path)
+    return int(part)
+
+
+def _deep_copy(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {k: _deep_copy(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_deep_copy(v) for v in value]
+    return value

@@ -1,0 +1,136 @@
+"""Joint-trajectory tasks: one joint follows a periodic reference, the others hold still."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from handeye_hal.arrays import FloatArray
+from handeye_hal.errors import ConfigError
+from handeye_hal.plant import Plant
+from handeye_hal.plotting import time_plot, xy_plot
+from handeye_hal.task import Task
+from handeye_hal.tasks.metrics import tracking_metrics
+from handeye_hal.types import Reference, RigDescription
+
+__all__ = ["JointSineTask"]
+
+
+class JointSineTask(Task):
+    """``θd(t) = offset + amplitude·sin(2π t / period)`` on one joint (thesis figure 6.10).
+
+    The other joints are asked to stay at ``hold`` (rad). Metrics are taken over the last
+    ``metric_periods`` whole periods of the run (see :func:`tracking_metrics`), with a
+    per-period RMS learning curve in the plots.
+
+    Parameters
+    ----------
+    joint : int
+        Index of the moving joint.
+    amplitude : float
+        [rad]; the thesis's ``c``.
+    period : float
+        [s]; ``2π`` gives the thesis's ``c·sin(t)``.
+    offset : float
+        Centre of the motion [rad].
+    hold : float
+        Position of the other joints [rad].
+    metric_periods : int
+        Number of final whole periods the metrics are taken over.
+    """
+
+    def __init__(self, *, joint: int = 0, amplitude: float = 0.5, period: float = 2 * math.pi,
+                 offset: float = 0.0, hold: float = 0.0, metric_periods: int = 1) -> None:
+        if amplitude < 0:
+            raise ConfigError(f"must be >= 0 rad, got {amplitude}", path="amplitude")
+        if period <= 0:
+            raise ConfigError(f"must be > 0 s, got {period}", path="period")
+        if metric_periods < 1:
+            raise ConfigError(f"must be >= 1, got {metric_periods}", path="metric_periods")
+        self.joint = joint
+        self.amplitude = amplitude
+        self.period = period
+        self.offset = offset
+        self.hold = hold
+        self.metric_periods = metric_periods
+
+    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
+        super().reset(rig, rng, plant)
+        if not 0 <= self.joint < rig.n_joints:
+            raise ConfigError(
+                f"joint index {self.joint} does not exist; the rig has {rig.n_joints} joints "
+                f"({', '.join(rig.joint_names) or 'none'})", path="joint")
+        limits = rig.joint_limits
+        assert limits is not None  # a rig with joints has limits
+        low, high = self.offset - self.amplitude, self.offset + self.amplitude
+        if low < limits.lower[self.joint] or high > limits.upper[self.joint]:
+            raise ConfigError(
+                f"the trajectory spans [{low:.4g}, {high:.4g}] rad, outside joint "
+                f"{rig.joint_names[self.joint]!r}'s range [{limits.lower[self.joint]:.4g}, "
+                f"{limits.upper[self.joint]:.4g}] rad; lower amplitude or move offset",
+                path="amplitude")
+        self._n = rig.n_joints
+
+    def reference(self, t: float) -> Reference:
+        w = 2 * math.pi / self.period
+        q = np.full(self._n, self.hold)
+        dq = np.zeros(self._n)
+        ddq = np.zeros(self._n)
+        q[self.joint] = self.offset + self.amplitude * math.sin(w * t)
+        dq[self.joint] = self.amplitude * w * math.cos(w * t)
+        ddq[self.joint] = -self.amplitude * w * w * math.sin(w * t)
+        return Reference(t=t, q=q, dq=dq, ddq=ddq)
+
+    def _columns(self, log: Mapping[str, FloatArray]) -> tuple[FloatArray, FloatArray, FloatArray]:
+        name = self.rig.joint_names[self.joint]
+        return log["t"], log[f"q_ref.{name}"], log[f"q.{name}"]
+
+    def _window(self, t: FloatArray) -> FloatArray:
+        """Boolean mask of the last ``metric_periods`` whole periods."""
+        whole = math.floor((t[-1] + 1e-9) / self.period)
+        periods = min(self.metric_periods, whole)
+        if periods < 1:
+            return np.ones_like(t, dtype=bool)  # shorter than one period: use all of it
+        end = whole * self.period
+        return (t >= end - periods * self.period - 1e-9) & (t < end - 1e-9)
+
+    def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
+        t, wanted, realised = self._columns(log)
+        mask = self._window(t)
+        return tracking_metrics(t[mask], wanted[mask], realised[mask], self.period)
+
+    def learning_curve(self, log: Mapping[str, FloatArray]) -> tuple[FloatArray, FloatArray]:
+        """RMS error [deg] of each whole period; returns (period index, rms)."""
+        t, wanted, realised = self._columns(log)
+        index = np.floor(t / self.period + 1e-9).astype(int)
+        periods = np.arange(math.floor((t[-1] + 1e-9) / self.period))
+        rms = np.array([
+            np.sqrt(np.mean(np.degrees(realised[index == k] - wanted[index == k]) ** 2))
+            for k in periods
+        ])
+        return periods.astype(float), rms
+
+    def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
+        t, wanted, realised = self._columns(log)
+        mask = self._window(t)
+        name = self.rig.joint_names[self.joint]
+        written = [
+            time_plot(directory / "tracking.png", t,
+                      [(f"{name} [deg]", [("wanted θd", np.degrees(wanted)),
+                                          ("realised θ", np.degrees(realised))]),
+                       ("error [deg]", [("θ − θd", np.degrees(realised - wanted))])],
+                      title="joint tracking"),
+            xy_plot(directory / "theta_vs_theta_d.png",
+                    [("last periods", np.degrees(wanted[mask]), np.degrees(realised[mask]))],
+                    title="realised against wanted angle", xlabel="θd [deg]",
+                    ylabel="θ [deg]", diagonal=True),
+        ]
+        periods, rms = self.learning_curve(log)
+        if periods.size > 1:
+            written.append(time_plot(directory / "learning_curve.png", periods,
+                                     [("RMS error [deg]", [("per period", rms)])],
+                                     title="error per period", xlabel="period"))
+        return written

@@ -1,0 +1,30 @@
+"""Fakes and conformance checkers for plug-in authors and the test suite."""
+
+from handeye_hal.testing.conformance import (
+    ConformanceError,
+    Report,
+    check_camera,
+    check_controller,
+    check_driver,
+    check_gripper,
+    check_plant,
+    check_plugin,
+    check_robot,
+    check_task,
+    check_valve,
+)
+from handeye_hal.testing.fakes import (
+    FakeArmPlant,
+    FakeCamera,
+    FakeGripper,
+    FakeRobot,
+    FakeValve,
+    ProportionalJointController,
+)
+
+__all__ = [
+    "ConformanceError", "FakeArmPlant", "FakeCamera", "FakeGripper", "FakeRobot", "FakeValve",
+    "ProportionalJointController", "Report", "check_camera", "check_controller",
+    "check_driver", "check_gripper", "check_plant", "check_plugin", "check_robot",
+    "check_task", "check_valve",
+]

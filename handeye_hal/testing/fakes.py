@@ -1,0 +1,326 @@
+"""Small, fast fakes of every device, a fake plant and a simple controller.
+
+The fake plant ``fake-arm`` has first-order joints. Depending on its options it offers a
+position/velocity-commanded robot, pressure valves (two per joint, agonist and antagonist,
+whose difference sets the joint's target as in a pneumatic arm) and a camera that sees a
+white disc moving with the first two joints. It is registered as a plug-in so the
+quick-start and the conformance tests can use it like any other plant.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from handeye_hal.arrays import FloatArray
+from handeye_hal.controller import Controller
+from handeye_hal.devices import Camera, Gripper, PressureValve, Robot
+from handeye_hal.errors import ConfigError, SimulationDivergedError
+from handeye_hal.plant import DeviceSet, Plant
+from handeye_hal.types import (
+    CameraIntrinsics,
+    Command,
+    CommandMode,
+    Frame,
+    JointCommand,
+    JointLimits,
+    JointState,
+    Observation,
+    PressureState,
+    Reference,
+    RigDescription,
+    ValveState,
+    ValveStatus,
+)
+
+__all__ = ["FakeArmPlant", "FakeCamera", "FakeGripper", "FakeRobot", "FakeValve",
+           "ProportionalJointController"]
+
+
+class _State:
+    """Mutable state shared by the fake plant and its devices."""
+
+    def __init__(self, n: int, channels: int) -> None:
+        self.t = 0.0
+        self.q = np.zeros(n)
+        self.dq = np.zeros(n)
+        self.target = np.zeros(n)
+        self.velocity = np.zeros(n)
+        self.mode = CommandMode.POSITION
+        self.p = np.zeros(channels)
+        self.p_set = np.zeros(channels)
+        self.gripper = False
+
+
+class FakeRobot(Robot):
+    """Joints of the fake plant; position and velocity modes unless ``read_only``."""
+
+    def __init__(self, state: _State, limits: JointLimits, *, read_only: bool,
+                 noise: float, rng: np.random.Generator, name: str = "fake-arm.robot") -> None:
+        super().__init__(name)
+        self._state = state
+        self._limits = limits
+        self._read_only = read_only
+        self._noise = noise
+        self.rng = rng
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(f"j{i + 1}" for i in range(self._state.q.size))
+
+    @property
+    def joint_limits(self) -> JointLimits:
+        return self._limits
+
+    @property
+    def command_modes(self) -> frozenset[CommandMode]:
+        if self._read_only:
+            return frozenset()
+        return frozenset({CommandMode.POSITION, CommandMode.VELOCITY})
+
+    def _read_state(self) -> JointState:
+        noise = self._noise * self.rng.standard_normal(self._state.q.size) if self._noise else 0
+        return JointState(t=self._state.t, q=self._state.q + noise, dq=self._state.dq.copy())
+
+    def _command(self, command: JointCommand) -> None:
+        self._state.mode = command.mode
+        if command.mode is CommandMode.POSITION:
+            self._state.target = command.values.copy()
+        else:
+            self._state.velocity = command.values.copy()
+
+
+class FakeValve(PressureValve):
+    """Pressure channels ``j<i>.agonist`` / ``j<i>.antagonist`` with first-order response."""
+
+    def __init__(self, state: _State, *, supply: float, name: str = "fake-arm.valves") -> None:
+        super().__init__(name)
+        self._state = state
+        self._supply = supply
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        n = self._state.p.size // 2
+        return tuple(f"j{i + 1}.{side}" for i in range(n) for side in ("agonist", "antagonist"))
+
+    @property
+    def pressure_range(self) -> tuple[float, float]:
+        return (0.0, self._supply)
+
+    @property
+    def resolution_bits(self) -> int:
+        return 11
+
+    def _write_pressures(self, pressures: FloatArray) -> None:
+        step = self._supply / 2047
+        self._state.p_set = np.round(pressures / step) * step
+
+    def _read_pressures(self) -> PressureState:
+        return PressureState(t=self._state.t, p=self._state.p.copy())
+
+    def _status(self) -> ValveStatus:
+        return ValveStatus(state=ValveState.ACTIVE, clamped=(False,) * self._state.p.size)
+
+
+class FakeCamera(Camera):
+    """A grey camera seeing a white disc whose image position follows joints 1 and 2."""
+
+    def __init__(self, state: _State, *, width: int = 80, height: int = 64,
+                 frame_period: float = 0.04, name: str = "fake-arm.camera") -> None:
+        super().__init__(name)
+        self._state = state
+        f = 0.8 * width
+        self._intrinsics = CameraIntrinsics(
+            width=width, height=height,
+            K=np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1.0]]),
+            frame_period=frame_period,
+        )
+        self._yy, self._xx = np.mgrid[0:height, 0:width]
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        return self._intrinsics
+
+    def blob_position(self) -> tuple[float, float]:
+        """Where the disc appears [px] for the current joint angles."""
+        k = self._intrinsics
+        q = self._state.q
+        x = k.K[0, 2] + k.K[0, 0] * math.tan(float(np.clip(q[0], -1.2, 1.2))) * 0.5
+        y = k.K[1, 2] + k.K[1, 1] * math.tan(float(np.clip(q[1] if q.size > 1 else 0.0,
+                                                           -1.2, 1.2))) * 0.5
+        return x, y
+
+    def _capture(self) -> Frame:
+        k = self._intrinsics
+        sequence = math.floor(self._state.t / k.frame_period + 1e-9)
+        x, y = self.blob_position()
+        disc = (self._xx - x) ** 2 + (self._yy - y) ** 2 <= (0.08 * k.width) ** 2
+        image = np.where(disc, 255, 0).astype(np.uint8)
+        return Frame(t=sequence * k.frame_period, image=image, sequence=sequence)
+
+
+class FakeGripper(Gripper):
+    """A switch; the fake plant only records it."""
+
+    def __init__(self, state: _State, name: str = "fake-arm.gripper") -> None:
+        super().__init__(name)
+        self._state = state
+
+    @property
+    def active(self) -> bool:
+        return self._state.gripper
+
+    def _set_active(self, active: bool) -> None:
+        self._state.gripper = active
+
+
+class FakeArmPlant(Plant):
+    """First-order joints: ``dq/dt = (target − q) / time_constant``.
+
+    Parameters
+    ----------
+    joints : int
+        Number of joints.
+    time_constant : float
+        Joint time constant [s].
+    joint_range : float
+        Joints move in [-joint_range, joint_range] [rad].
+    max_velocity : float
+        Joint speed limit [rad/s].
+    valves : bool
+        Drive the joints through pressures instead of joint commands: the target is
+        ``joint_range·(p_agonist − p_antagonist)/supply``, pressures follow their set-points
+        with ``pressure_time_constant``.
+    supply : float
+        Supply pressure [Pa].
+    pressure_time_constant : float
+        [s]
+    camera : bool
+        Add a camera (80×64 px, 40 ms).
+    gripper : bool
+        Add a gripper.
+    noise : float
+        Standard deviation of joint-position measurement noise [rad].
+    """
+
+    def __init__(self, *, joints: int = 2, time_constant: float = 0.2, joint_range: float = 1.5,
+                 max_velocity: float = 3.0, valves: bool = False, supply: float = 5e5,
+                 pressure_time_constant: float = 0.05, camera: bool = False,
+                 gripper: bool = False, noise: float = 0.0) -> None:
+        if joints < 1:
+            raise ConfigError(f"must be >= 1, got {joints}", path="joints")
+        for key, value in (("time_constant", time_constant), ("joint_range", joint_range),
+                           ("supply", supply), ("max_velocity", max_velocity),
+                           ("pressure_time_constant", pressure_time_constant)):
+            if not value > 0:
+                raise ConfigError(f"must be > 0, got {value}", path=key)
+        if noise < 0:
+            raise ConfigError(f"must be >= 0 rad, got {noise}", path="noise")
+        self._tau = time_constant
+        self._tau_p = pressure_time_constant
+        self._range = joint_range
+        self._supply = supply
+        self._uses_valves = valves
+        self._state = _State(joints, 2 * joints if valves else 0)
+        limits = JointLimits(np.full(joints, -joint_range), np.full(joints, joint_range),
+                             np.full(joints, max_velocity))
+        self._robot = FakeRobot(self._state, limits, read_only=valves, noise=noise,
+                                rng=np.random.default_rng(0))
+        self._devices = DeviceSet(
+            robot=self._robot,
+            valves=FakeValve(self._state, supply=supply) if valves else None,
+            camera=FakeCamera(self._state) if camera else None,
+            gripper=FakeGripper(self._state) if gripper else None,
+        )
+
+    @property
+    def time(self) -> float:
+        return self._state.t
+
+    @property
+    def devices(self) -> DeviceSet:
+        return self._devices
+
+    def reset(self, seed: int | None = None) -> None:
+        n, c = self._state.q.size, self._state.p.size
+        fresh = _State(n, c)
+        vars(self._state).update(vars(fresh))
+        self._robot.rng = np.random.default_rng(seed)
+
+    def step(self, dt: float) -> None:
+        s = self._state
+        if self._uses_valves:
+            s.p += (s.p_set - s.p) * (1 - math.exp(-dt / self._tau_p))
+            s.target = self._range * (s.p[0::2] - s.p[1::2]) / self._supply
+        elif s.mode is CommandMode.VELOCITY:
+            s.target = np.clip(s.q + s.velocity * self._tau, -self._range, self._range)
+        previous = s.q.copy()
+        s.q = s.q + (s.target - s.q) * (1 - math.exp(-dt / self._tau))
+        s.dq = (s.q - previous) / dt
+        s.t += dt
+        if not np.all(np.isfinite(s.q)):
+            raise SimulationDivergedError(f"fake-arm state became non-finite at t = {s.t:.3f} s")
+
+    def get_state(self) -> dict[str, FloatArray]:
+        s = self._state
+        return {"t": np.array([s.t]), "q": s.q.copy(), "dq": s.dq.copy(),
+                "target": s.target.copy(), "velocity": s.velocity.copy(), "p": s.p.copy(),
+                "p_set": s.p_set.copy(),
+                "mode": np.array([0.0 if s.mode is CommandMode.POSITION else 1.0])}
+
+    def set_state(self, state: Mapping[str, FloatArray]) -> None:
+        s = self._state
+        s.t = float(state["t"][0])
+        for key in ("q", "dq", "target", "velocity", "p", "p_set"):
+            setattr(s, key, np.array(state[key], dtype=float))
+        s.mode = CommandMode.POSITION if state["mode"][0] == 0 else CommandMode.VELOCITY
+
+    def truth(self) -> dict[str, FloatArray]:
+        return {"q": self._state.q.copy()}
+
+
+class ProportionalJointController(Controller):
+    """Follows a joint reference with ``v = dq_ref + gain·(q_ref − q)`` (or position set-points).
+
+    Uses velocity commands when the robot has them, else position set-points; both are
+    clipped to the joint limits. With no joint reference it holds the current position.
+
+    Parameters
+    ----------
+    gain : float
+        Proportional gain [1/s].
+    """
+
+    requires = frozenset({"robot"})
+
+    def __init__(self, rig: RigDescription, *, gain: float = 5.0) -> None:
+        super().__init__(rig)
+        if gain <= 0:
+            raise ConfigError(f"must be > 0 1/s, got {gain}", path="gain")
+        if not rig.command_modes:
+            raise ConfigError("the robot accepts no joint commands; choose a controller for "
+                              "its actuators (e.g. pressures)")
+        self.gain = gain
+        self._error = 0.0
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self._error = 0.0
+
+    def step(self, observation: Observation, reference: Reference) -> Command:
+        assert observation.joints is not None  # guaranteed by `requires`
+        limits = self.rig.joint_limits
+        assert limits is not None
+        q = observation.joints.q
+        q_ref = q if reference.q is None else np.clip(reference.q, limits.lower, limits.upper)
+        self._error = float(np.max(np.abs(q_ref - q)))
+        if CommandMode.VELOCITY in self.rig.command_modes:
+            dq_ref = np.zeros_like(q) if reference.dq is None else reference.dq
+            v = np.clip(dq_ref + self.gain * (q_ref - q), -limits.max_velocity,
+                        limits.max_velocity)
+            return Command(joints=JointCommand(CommandMode.VELOCITY, v))
+        return Command(joints=JointCommand(CommandMode.POSITION, q_ref))
+
+    def diagnostics(self) -> dict[str, float]:
+        return {"max_abs_error": self._error}

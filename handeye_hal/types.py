@@ -1,0 +1,341 @@
+"""Frozen data that crosses the interfaces. Every quantity is SI; shapes are documented.
+
+Arrays handed in are copied into read-only float64 arrays, so a value cannot change after
+it was sensed or commanded.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from handeye_hal.arrays import FloatArray, frozen_array
+
+__all__ = [
+    "CameraIntrinsics",
+    "Command",
+    "CommandMode",
+    "Frame",
+    "JointCommand",
+    "JointLimits",
+    "JointState",
+    "Observation",
+    "PressureState",
+    "Reference",
+    "RigDescription",
+    "ValveState",
+    "ValveStatus",
+]
+
+
+def _freeze(obj: Any, name: str, shape: tuple[int, ...] | None = None) -> None:
+    object.__setattr__(obj, name, frozen_array(getattr(obj, name), shape, name))
+
+
+class CommandMode(enum.Enum):
+    """How a robot interprets the values of a :class:`JointCommand`."""
+
+    POSITION = "position"
+    """Interruptible position set-point [rad or m]: a new one replaces the current motion."""
+    VELOCITY = "velocity"
+    """Joint velocity [rad/s or m/s]."""
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Range and speed limit of each joint.
+
+    Attributes
+    ----------
+    lower, upper : ndarray, shape (n_joints,)
+        Position range [rad for revolute, m for prismatic joints].
+    max_velocity : ndarray, shape (n_joints,)
+        Largest speed the joint can be commanded [rad/s or m/s]; ``inf`` when unbounded.
+    """
+
+    lower: FloatArray
+    upper: FloatArray
+    max_velocity: FloatArray
+
+    def __post_init__(self) -> None:
+        _freeze(self, "lower")
+        n = self.lower.shape
+        _freeze(self, "upper", n)
+        _freeze(self, "max_velocity", n)
+        if np.any(self.upper < self.lower):
+            raise ValueError(f"joint limits: upper {self.upper} below lower {self.lower}")
+
+    def contains(self, q: FloatArray) -> NDArray[np.bool_]:
+        """Return which entries of ``q`` (shape (n_joints,)) lie inside the range."""
+        return (q >= self.lower) & (q <= self.upper)
+
+
+@dataclass(frozen=True)
+class JointState:
+    """Sensed joint state.
+
+    Attributes
+    ----------
+    t : float
+        Time of the measurement [s] on the run's clock.
+    q : ndarray, shape (n_joints,)
+        Joint positions [rad or m].
+    dq : ndarray, shape (n_joints,)
+        Joint velocities [rad/s or m/s]; NaN where the device cannot measure them.
+    """
+
+    t: float
+    q: FloatArray
+    dq: FloatArray
+
+    def __post_init__(self) -> None:
+        _freeze(self, "q")
+        _freeze(self, "dq", self.q.shape)
+
+
+@dataclass(frozen=True)
+class JointCommand:
+    """A joint-space command.
+
+    Attributes
+    ----------
+    mode : CommandMode
+    values : ndarray, shape (n_joints,)
+        Set-points in the unit of ``mode``.
+    """
+
+    mode: CommandMode
+    values: FloatArray
+
+    def __post_init__(self) -> None:
+        _freeze(self, "values")
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """Pinhole model of a camera, with its frame rate.
+
+    Attributes
+    ----------
+    width, height : int
+        Image size [px].
+    K : ndarray, shape (3, 3)
+        Camera matrix in pixels (fx, fy on the diagonal, principal point in the last column).
+    distortion : ndarray, shape (k,)
+        Radial distortion coefficients (k1, k2, ...) of ``r_d = r (1 + k1 r^2 + k2 r^4 ...)``
+        with r in pixels; empty when none.
+    frame_period : float
+        Time between frames [s].
+    channels : int
+        1 for grey images of shape (H, W), 3 for colour images of shape (H, W, 3).
+    """
+
+    width: int
+    height: int
+    K: FloatArray
+    distortion: FloatArray = field(default_factory=lambda: np.zeros(0))
+    frame_period: float = 0.04
+    channels: int = 1
+
+    def __post_init__(self) -> None:
+        _freeze(self, "K", (3, 3))
+        _freeze(self, "distortion")
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"camera size must be positive, got {self.width}x{self.height} px")
+        if self.frame_period <= 0:
+            raise ValueError(f"frame_period must be > 0 s, got {self.frame_period}")
+        if self.channels not in (1, 3):
+            raise ValueError(f"channels must be 1 or 3, got {self.channels}")
+
+    @property
+    def image_shape(self) -> tuple[int, ...]:
+        """Shape of the images this camera returns: (H, W) or (H, W, 3)."""
+        if self.channels == 1:
+            return (self.height, self.width)
+        return (self.height, self.width, 3)
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One camera image.
+
+    Attributes
+    ----------
+    t : float
+        Exposure time [s] on the run's clock.
+    image : ndarray of uint8, shape (H, W) or (H, W, 3)
+        Read-only pixels.
+    sequence : int
+        Frame counter, increasing by one per new frame; equal values mean the same frame.
+    """
+
+    t: float
+    image: NDArray[np.uint8]
+    sequence: int
+
+    def __post_init__(self) -> None:
+        image = np.array(self.image, dtype=np.uint8)
+        image.setflags(write=False)
+        object.__setattr__(self, "image", image)
+
+
+@dataclass(frozen=True)
+class PressureState:
+    """Measured pressures of a valve set.
+
+    Attributes
+    ----------
+    t : float
+        Time of the measurement [s].
+    p : ndarray, shape (n_channels,)
+        Gauge pressure per channel [Pa].
+    """
+
+    t: float
+    p: FloatArray
+
+    def __post_init__(self) -> None:
+        _freeze(self, "p")
+
+
+class ValveState(enum.Enum):
+    """Device state of a servo-valve unit (the CiA 408 state machine)."""
+
+    DISABLED = "disabled"
+    HOLD = "hold"
+    ACTIVE = "active"
+    FAULT = "fault"
+
+
+@dataclass(frozen=True)
+class ValveStatus:
+    """Status of a valve set.
+
+    Attributes
+    ----------
+    state : ValveState
+    faults : tuple of str
+        Human-readable active faults (empty when healthy).
+    clamped : tuple of bool, length n_channels
+        Whether the last set-point of a channel was clamped by the device.
+    """
+
+    state: ValveState
+    faults: tuple[str, ...] = ()
+    clamped: tuple[bool, ...] = ()
+
+
+@dataclass(frozen=True)
+class RigDescription:
+    """What a controller may know about the rig it drives, built from the device interfaces.
+
+    Attributes
+    ----------
+    control_period : float
+        Time between controller steps [s].
+    joint_names : tuple of str
+        Empty when the rig has no robot.
+    joint_limits : JointLimits or None
+    command_modes : frozenset of CommandMode
+        Joint command modes the robot accepts (empty for read-only encoders).
+    valve_channels : tuple of str
+        Pressure channel names, empty when the rig has no valves.
+    pressure_range : tuple of float
+        (lowest, highest) set-point [Pa]; (0, 0) without valves.
+    pressure_bits : int
+        Set-point resolution of the valves [bit]; 0 without valves.
+    camera : CameraIntrinsics or None
+    has_gripper : bool
+        Whether ``Command.gripper_active`` is honoured.
+    """
+
+    control_period: float
+    joint_names: tuple[str, ...] = ()
+    joint_limits: JointLimits | None = None
+    command_modes: frozenset[CommandMode] = frozenset()
+    valve_channels: tuple[str, ...] = ()
+    pressure_range: tuple[float, float] = (0.0, 0.0)
+    pressure_bits: int = 0
+    camera: CameraIntrinsics | None = None
+    has_gripper: bool = False
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joint_names)
+
+    @property
+    def n_channels(self) -> int:
+        return len(self.valve_channels)
+
+    @property
+    def capabilities(self) -> frozenset[str]:
+        """The device roles present: a subset of {"robot", "camera", "valves", "gripper"}."""
+        present = {
+            "robot": bool(self.joint_names),
+            "camera": self.camera is not None,
+            "valves": bool(self.valve_channels),
+            "gripper": self.has_gripper,
+        }
+        return frozenset(name for name, ok in present.items() if ok)
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the controller senses at one tick; a field is None when the rig lacks the device."""
+
+    t: float
+    joints: JointState | None = None
+    frame: Frame | None = None
+    pressures: PressureState | None = None
+
+
+@dataclass(frozen=True)
+class Reference:
+    """What the task wants at one tick.
+
+    Attributes
+    ----------
+    t : float
+        Time [s].
+    q, dq, ddq : ndarray, shape (n_joints,), or None
+        Desired joint trajectory [rad, rad/s, rad/s^2] when the task is joint-space.
+    target : ndarray or None
+        Task-specific goal (e.g. a desired image feature vector), documented by the task.
+    """
+
+    t: float
+    q: FloatArray | None = None
+    dq: FloatArray | None = None
+    ddq: FloatArray | None = None
+    target: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("q", "dq", "ddq", "target"):
+            if getattr(self, name) is not None:
+                _freeze(self, name)
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the controller asks for at one tick; None leaves that device untouched.
+
+    Attributes
+    ----------
+    joints : JointCommand or None
+    pressures : ndarray, shape (n_channels,), or None
+        Pressure set-points [Pa].
+    gripper_active : bool or None
+        Grip (True) or release (False).
+    """
+
+    joints: JointCommand | None = None
+    pressures: FloatArray | None = None
+    gripper_active: bool | None = None
+
+    def __post_init__(self) -> None:
+        if self.pressures is not None:
+            _freeze(self, "pressures")

@@ -1,0 +1,72 @@
+"""The conformance checkers pass on every registered plug-in and catch broken ones."""
+
+import numpy as np
+import pytest
+
+from handeye_hal.registry import GROUPS, default_registry
+from handeye_hal.testing import (
+    ConformanceError,
+    FakeArmPlant,
+    check_controller,
+    check_plant,
+    check_plugin,
+    check_valve,
+)
+from handeye_hal.testing.fakes import FakeValve
+
+ALL_PLUGINS = [(kind, name) for kind in GROUPS for name in default_registry.plugins(kind)]
+
+
+@pytest.mark.parametrize(("kind", "name"), ALL_PLUGINS, ids=[f"{k}:{n}" for k, n in ALL_PLUGINS])
+def test_every_registered_plugin_conforms(kind, name):
+    check_plugin(kind, name).raise_for_problems()
+
+
+def test_fake_plant_variants_conform():
+    for options in ({"valves": True}, {"camera": True, "gripper": True}, {"noise": 0.01}):
+        check_plant(lambda o=options: FakeArmPlant(**o)).raise_for_problems()
+
+
+class LaxValve(FakeValve):
+    """Broken on purpose: skips the range check of the base class."""
+
+    def set_pressures(self, pressures):
+        self._write_pressures(np.asarray(pressures, dtype=float))
+
+
+def test_checker_catches_a_valve_that_accepts_bad_setpoints():
+    plant = FakeArmPlant(valves=True)
+    valve = LaxValve(plant._state, supply=5e5)
+    report = check_valve(valve)
+    assert not report.ok
+    assert any("NaN set-point refused" in p for p in report.problems)
+    with pytest.raises(ConformanceError, match="fails"):
+        report.raise_for_problems()
+    plant.close()
+
+
+def test_checker_catches_a_nondeterministic_plant():
+    class Noisy(FakeArmPlant):
+        def step(self, dt):
+            super().step(dt)
+            self._state.q += np.random.default_rng().normal(size=self._state.q.size)
+
+    report = check_plant(Noisy)
+    assert any("identical states" in p for p in report.problems)
+
+
+def test_checker_catches_a_controller_with_wrong_shapes():
+    from handeye_hal.controller import Controller
+    from handeye_hal.types import Command
+
+    class Wrong(Controller):
+        requires = frozenset({"valves"})
+
+        def reset(self, rng):
+            pass
+
+        def step(self, observation, reference):
+            return Command(pressures=np.zeros(self.rig.n_channels + 1))
+
+    report = check_controller(Wrong)
+    assert any("valid commands" in p for p in report.problems)
