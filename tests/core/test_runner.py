@@ -23,7 +23,7 @@ def test_quickstart_writes_every_output(tmp_path):
                           progress=False)
     run = tmp_path / "run"
     assert result.status == "completed"
-    assert EXPECTED_FILES <= {p.name for p in run.iterdir()}
+    assert {p.name for p in run.iterdir()} >= EXPECTED_FILES
     assert {"joints.png", "tracking.png", "theta_vs_theta_d.png"} <= {
         p.name for p in (run / "plots").iterdir()}
     manifest = json.loads((run / "manifest.json").read_text())

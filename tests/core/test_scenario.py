@@ -75,5 +75,5 @@ def test_overrides_and_seed(scenario_file):
     assert scenario.plant.params["joints"] == 3
     assert scenario.seed == 9
     assert apply_overrides({}, ["a.b=hello world"]) == {"a": {"b": "hello world"}}
-    with pytest.raises(ConfigError, match="dotted.key=value"):
+    with pytest.raises(ConfigError, match=r"dotted\.key=value"):
         apply_overrides({}, ["nonsense"])
