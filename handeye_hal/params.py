@@ -120,7 +120,7 @@ def coerce(value: Any, annotation: Any, path: str) -> Any:
                 raise ConfigError(
                     f"expected an array of {len(args)} values, got {len(value)}", path=path
                 )
-            return tuple(coerce(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=False)))
+            return tuple(coerce(v, a, f"{path}[{i}]") for i, (v, a) in enumerate(zip(value, args, strict=True)))
         return tuple(coerce(v, item_type, f"{path}[{i}]") for i, v in enumerate(value))
     if origin in (dict, Mapping) or annotation in (dict, Mapping):
         if not isinstance(value, Mapping):

@@ -36,7 +36,7 @@ def time_plot(
     """
     fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
                              figsize=(8, 2.4 * len(panels) + 0.6))
-    for ax, (ylabel, series) in zip(axes[:, 0], panels, strict=False):
+    for ax, (ylabel, series) in zip(axes[:, 0], panels, strict=True):
         for label, y in series:
             style = "--" if label.startswith(("wanted", "reference", "set-point")) else "-"
             ax.plot(t, y, style, label=label, linewidth=1.2)

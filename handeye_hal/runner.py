@@ -267,16 +267,16 @@ def _row(t: float, obs: Observation, ref: Reference, cmd: Command, joints: tuple
          signals: Mapping[str, float], truth: Mapping[str, Any]) -> dict[str, float]:
     row: dict[str, float] = {"t": t}
     if obs.joints is not None:
-        row.update(zip((f"q.{j}" for j in joints), obs.joints.q.tolist(), strict=False))
-        row.update(zip((f"dq.{j}" for j in joints), obs.joints.dq.tolist(), strict=False))
+        row.update(zip((f"q.{j}" for j in joints), obs.joints.q.tolist(), strict=True))
+        row.update(zip((f"dq.{j}" for j in joints), obs.joints.dq.tolist(), strict=True))
     if ref.q is not None and len(ref.q) == len(joints):
-        row.update(zip((f"q_ref.{j}" for j in joints), ref.q.tolist(), strict=False))
+        row.update(zip((f"q_ref.{j}" for j in joints), ref.q.tolist(), strict=True))
     if cmd.joints is not None:
-        row.update(zip((f"u.{j}" for j in joints), cmd.joints.values.tolist(), strict=False))
+        row.update(zip((f"u.{j}" for j in joints), cmd.joints.values.tolist(), strict=True))
     if obs.pressures is not None:
-        row.update(zip((f"p.{c}" for c in channels), obs.pressures.p.tolist(), strict=False))
+        row.update(zip((f"p.{c}" for c in channels), obs.pressures.p.tolist(), strict=True))
     if cmd.pressures is not None:
-        row.update(zip((f"p_cmd.{c}" for c in channels), cmd.pressures.tolist(), strict=False))
+        row.update(zip((f"p_cmd.{c}" for c in channels), cmd.pressures.tolist(), strict=True))
     if obs.frame is not None:
         row["frame.sequence"] = float(obs.frame.sequence)
     row.update((f"ctrl.{k}", float(v)) for k, v in diagnostics.items())
@@ -293,7 +293,7 @@ def _row(t: float, obs: Observation, ref: Reference, cmd: Command, joints: tuple
 def _declare_columns(recorder: RunRecorder, rig: Rig) -> None:
     robot = rig.devices.robot
     units = robot.joint_units if robot is not None else ()
-    for joint, unit in zip(rig.description.joint_names, units, strict=False):
+    for joint, unit in zip(rig.description.joint_names, units, strict=True):
         recorder.declare(f"q.{joint}", unit, f"measured position of joint {joint}")
         recorder.declare(f"dq.{joint}", f"{unit}/s", f"measured velocity of joint {joint}")
         recorder.declare(f"q_ref.{joint}", unit, f"wanted position of joint {joint}")

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
+from handeye_hal.errors import ConfigError
 from handeye_hal.plant import Plant
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 
@@ -19,11 +20,22 @@ class Task(ABC):
     """What the run is for: a joint trajectory, random goals, a moving target...
 
     The task sees the ground truth of a simulated plant (for metrics and for placing goals
-    in the scene); the controller never does.
+    in the scene); the controller never does. ``requires`` names the device roles the task
+    needs, as for controllers; :meth:`reset` refuses a rig without them.
     """
 
+    requires: frozenset[str] = frozenset()
+
     def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
-        """Start a new run on ``rig``; ``plant`` is None for hardware or remote plants."""
+        """Start a new run on ``rig``; ``plant`` is None for hardware or remote plants.
+
+        Subclasses that override this call ``super().reset(...)`` first.
+        """
+        missing = self.requires - rig.capabilities
+        if missing:
+            have = ", ".join(sorted(rig.capabilities)) or "nothing"
+            raise ConfigError(f"{type(self).__name__} needs {', '.join(sorted(missing))} but "
+                              f"the rig provides {have}")
         self.rig = rig
         self.plant = plant
 

@@ -42,6 +42,8 @@ class JointSineTask(Task):
         Number of final whole periods the metrics are taken over.
     """
 
+    requires = frozenset({"robot"})
+
     def __init__(self, *, joint: int = 0, amplitude: float = 0.5, period: float = 2 * math.pi,
                  offset: float = 0.0, hold: float = 0.0, metric_periods: int = 1) -> None:
         if amplitude < 0:

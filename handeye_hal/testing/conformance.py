@@ -363,9 +363,10 @@ def check_controller(factory: Callable[..., Controller], params: dict[str, Any] 
 
 
 def check_task(factory: Callable[..., Task], params: dict[str, Any] | None = None) -> Report:
-    """Check a :class:`Task` on a fake 3-joint rig: references are finite and well shaped."""
+    """Check a :class:`Task` on a fake 3-joint rig with the roles it requires: references
+    are finite and well shaped."""
     report = Report(f"task {getattr(factory, '__name__', factory)!s}")
-    plant = FakeArmPlant(joints=3)
+    plant = rig_for(getattr(factory, "requires", frozenset()))
     try:
         rig = plant.devices.describe(0.02)
         task = factory(**(params or {}))

@@ -1,0 +1,131 @@
+"""The PID baseline: the servo-drive unit's "position control mode" (thesis 6.1.2, 6.4.1).
+
+Per joint, a PID on the angle error gives a difference pressure ``u = p1 − p2`` about a
+constant total pressure ``p1 + p2`` (the joint's stiffness, section 6.1.1):
+``p1 = (total + u)/2``, ``p2 = (total − u)/2``. The integral share depends on the joint
+velocity as in the OSCAR controller of appendix C.3.1: factor 1 at rest, smaller while the
+joint moves, ``w = 1 / (1 + |ω|/ω_i)``, to keep the integrator from driving oscillations
+during motion. Anti-windup: the integral is clamped and frozen while the output is
+saturated in the direction the error pushes.
+
+Works on any rig whose valves have two channels per joint, ordered (agonist, antagonist)
+joint by joint, with the agonist turning the joint positive.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from handeye_hal.controller import Controller
+from handeye_hal.errors import ConfigError
+from handeye_hal.types import Command, Observation, Reference, RigDescription
+
+__all__ = ["PIDPressureController"]
+
+
+class PIDPressureController(Controller):
+    """Joint-space PID producing agonist/antagonist pressures about a constant total.
+
+    Parameters
+    ----------
+    kp : float
+        Proportional gain [Pa/rad] (difference pressure per radian of error).
+    ki : float
+        Integral gain [Pa/(rad·s)].
+    kd : float
+        Derivative gain [Pa·s/rad].
+    total_pressure : float
+        p1 + p2 held for every joint [Pa]; at most twice the highest set-point.
+    integral_velocity : float
+        Joint speed at which the integral share has fallen to one half [rad/s].
+    integral_limit : float
+        Largest magnitude of the integral term [Pa].
+    derivative_filter : float
+        Time constant of the first-order filter on the estimated joint velocity [s].
+    """
+
+    requires = frozenset({"robot", "valves"})
+
+    def __init__(
+        self,
+        rig: RigDescription,
+        *,
+        kp: float = 1.0e6,
+        ki: float = 1.5e6,
+        kd: float = 4.0e4,
+        total_pressure: float = 4.4e5,
+        integral_velocity: float = 0.2,
+        integral_limit: float = 2.0e5,
+        derivative_filter: float = 0.04,
+    ) -> None:
+        super().__init__(rig)
+        if rig.n_channels != 2 * rig.n_joints:
+            raise ConfigError(
+                f"needs two valve channels per joint (agonist, antagonist); the rig has "
+                f"{rig.n_joints} joints and {rig.n_channels} channels")
+        low, high = rig.pressure_range
+        for name, value in (("kp", kp), ("ki", ki), ("kd", kd)):
+            if value < 0:
+                raise ConfigError(f"must be >= 0, got {value}", path=name)
+        if not 0 < total_pressure <= 2 * high:
+            raise ConfigError(f"must be in (0, {2 * high:.6g}] Pa (twice the valves' highest "
+                              f"set-point), got {total_pressure}", path="total_pressure")
+        for name, value in (("integral_velocity", integral_velocity),
+                            ("integral_limit", integral_limit),
+                            ("derivative_filter", derivative_filter)):
+            if not value > 0:
+                raise ConfigError(f"must be > 0, got {value}", path=name)
+        self.kp, self.ki, self.kd = kp, ki, kd
+        self.total = total_pressure
+        self.integral_velocity = integral_velocity
+        self.integral_limit = integral_limit
+        self.derivative_filter = derivative_filter
+        # Each tube stays within [low, high]; so |u| is bounded by both the total and range.
+        self._p_low = max(low, total_pressure - high)
+        self._p_high = min(high, total_pressure - low)
+        self._u_max = self._p_high - self._p_low
+        self.reset(np.random.default_rng(0))
+
+    def reset(self, rng: np.random.Generator) -> None:
+        n = self.rig.n_joints
+        self._integral = np.zeros(n)
+        self._velocity = np.zeros(n)
+        self._previous_q: np.ndarray | None = None
+        self._error = np.zeros(n)
+        self._saturated = 0.0
+
+    def step(self, observation: Observation, reference: Reference) -> Command:
+        assert observation.joints is not None  # guaranteed by `requires`
+        q = observation.joints.q
+        dt = self.rig.control_period
+        q_ref = q if reference.q is None else reference.q
+        dq_ref = np.zeros_like(q) if reference.dq is None else reference.dq
+        if self._previous_q is not None:
+            raw = (q - self._previous_q) / dt
+            alpha = dt / (self.derivative_filter + dt)
+            self._velocity += alpha * (raw - self._velocity)
+        self._previous_q = q.copy()
+
+        error = q_ref - q
+        share = 1.0 / (1.0 + np.abs(self._velocity) / self.integral_velocity)
+        candidate = np.clip(self._integral + self.ki * share * error * dt,
+                            -self.integral_limit, self.integral_limit)
+        u_free = self.kp * error + self.kd * (dq_ref - self._velocity)
+        u = u_free + candidate
+        # Anti-windup: keep integrating only where the output is not pushed into saturation.
+        pushing = (np.abs(u) > self._u_max) & (np.sign(u) == np.sign(error))
+        self._integral = np.where(pushing, self._integral, candidate)
+        u = np.clip(u_free + self._integral, -self._u_max, self._u_max)
+        self._saturated = float(np.mean(pushing))
+        self._error = error
+
+        half = 0.5 * self.total
+        p = np.empty(2 * q.size)
+        p[0::2] = np.clip(half + 0.5 * u, self._p_low, self._p_high)
+        p[1::2] = np.clip(self.total - p[0::2], self._p_low, self._p_high)
+        return Command(pressures=p)
+
+    def diagnostics(self) -> dict[str, float]:
+        return {"max_abs_error": float(np.max(np.abs(self._error))),
+                "integral_max": float(np.max(np.abs(self._integral))),
+                "saturated_share": self._saturated}
