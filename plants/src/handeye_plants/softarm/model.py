@@ -303,17 +303,12 @@ class ArmModel:
         """Change the payload in the gripper [kg]; takes effect from the next step."""
         if mass == self._payload:
             return
-        groups = self._link_groups(mass)
-        origin = joint_positions()[self.active[-1]]
-        inertia = _merged_inertia(groups[-1], origin)
-        tree = self._mbs.GetObject(self._tree)
-        masses = list(tree["linkMasses"])
-        coms = [list(c) for c in tree["linkCOMs"]]
-        inertias = [np.array(i) for i in tree["linkInertiasCOM"]]
-        masses[-1] = inertia.mass
-        coms[-1] = list(inertia.com)
-        inertias[-1] = inertia.InertiaCOM()
-        self._mbs.SetObjectParameter(self._tree, "linkMasses", masses)
-        self._mbs.SetObjectParameter(self._tree, "linkCOMs", exu.Vector3DList(coms))
-        self._mbs.SetObjectParameter(self._tree, "linkInertiasCOM", exu.Matrix3DList(inertias))
+        positions = joint_positions()
+        inertias = [_merged_inertia(group, positions[index])
+                    for index, group in zip(self.active, self._link_groups(mass), strict=True)]
+        set_parameter = self._mbs.SetObjectParameter
+        set_parameter(self._tree, "linkMasses", [b.mass for b in inertias])
+        set_parameter(self._tree, "linkCOMs", exu.Vector3DList([list(b.com) for b in inertias]))
+        set_parameter(self._tree, "linkInertiasCOM",
+                      exu.Matrix3DList([b.InertiaCOM() for b in inertias]))
         self._payload = mass

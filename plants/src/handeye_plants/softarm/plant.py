@@ -132,7 +132,7 @@ class SoftArmPlant(Plant):
                encoder_resolution)
         _check(encoder_noise >= 0, "encoder_noise", "must be >= 0 rad", encoder_noise)
         _check(0 < damping_ratio <= 5, "damping_ratio", "must be in (0, 5]", damping_ratio)
-        _check(1e-5 <= integration_step <= 0.01, "integration_step", "must be in [1e-5, 0.01] s",
+        _check(1e-5 <= integration_step <= 0.05, "integration_step", "must be in [1e-5, 0.05] s",
                integration_step)
 
         self.active = active
