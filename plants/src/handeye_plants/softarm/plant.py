@@ -139,6 +139,7 @@ class SoftArmPlant(Plant):
         self.joint_names = tuple(JOINTS[i].name for i in active)
         self.n_joints = len(active)
         self.half_range = np.array([JOINTS[i].half_range for i in active])
+        self._divergence_limit = self.half_range + END_STOP_MARGIN + DIVERGENCE_MARGIN
         self.supply_pressure = supply_pressure
         self.valve_bits = valve_bits
         self.initial_pressure = initial_pressure
@@ -257,8 +258,9 @@ class SoftArmPlant(Plant):
         self._rubber.thermal = as_vector(value, self.n_joints, "thermal offset")
 
     def _check_divergence(self, q: FloatArray, t: float) -> None:
-        limit = self.half_range + END_STOP_MARGIN + DIVERGENCE_MARGIN
-        bad = ~np.isfinite(q) | (np.abs(q) > limit)
+        if np.all(np.abs(q) <= self._divergence_limit):  # False for NaN as well
+            return
+        bad = ~(np.abs(q) <= self._divergence_limit)
         if np.any(bad):
             i = int(np.argmax(bad))
             raise SimulationDivergedError(
