@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
-from handeye_controllers.pid import PIDPressureController
 
+from handeye_controllers.pid import PIDPressureController
 from handeye_hal.errors import ConfigError
 from handeye_hal.testing import FakeArmPlant
 from handeye_hal.types import JointState, Observation, Reference

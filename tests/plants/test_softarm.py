@@ -4,11 +4,11 @@ import math
 
 import numpy as np
 import pytest
-from handeye_plants.softarm import SoftArmPlant
-from handeye_plants.softarm.parameters import GRIPPER_DEPTH, JOINTS, gripper_position
 
 from handeye_hal.errors import ConfigError, SafetyLimitError, SimulationDivergedError
 from handeye_hal.tasks.pressure import branch_gap
+from handeye_plants.softarm import SoftArmPlant
+from handeye_plants.softarm.parameters import GRIPPER_DEPTH, JOINTS, gripper_position
 
 SUPPLY = 6.0e5
 
