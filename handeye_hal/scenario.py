@@ -16,7 +16,7 @@ beside its ``name``::
     name = "joint-p"
 
     [task]
-    name = "joint-sine"
+    name = "joint-trajectory"
     amplitude_deg = 30
 
 Plug-in parameters are checked against the plug-in's own signature at load time.

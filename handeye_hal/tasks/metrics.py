@@ -55,17 +55,29 @@ def tracking_lag(t: FloatArray, wanted: FloatArray, realised: FloatArray,
 
 
 def tracking_metrics(t: FloatArray, wanted: FloatArray, realised: FloatArray,
-                     period: float) -> dict[str, float]:
+                     period: float, wanted_speed: FloatArray | None = None) -> dict[str, float]:
     """Error metrics of one joint following a periodic trajectory, in degrees and seconds.
 
-    Returns ``rms_error_deg``, ``max_error_deg``, ``lag_s`` (delay of the realised motion)
-    and ``hysteresis_area_deg2`` (area of realised against wanted angle over the samples
-    given, which should span whole periods).
+    Returns ``rms_error_deg``, ``max_error_deg``, ``lag_s`` (delay of the realised motion),
+    ``hysteresis_area_deg2`` (area of realised against wanted angle over the samples given,
+    which should span whole periods) and, when the wanted speed (shape (N,), rad/s) is
+    given, ``error_extrema_deg`` (mean absolute error where the wanted speed is below 20 %
+    of its peak: near the extrema) and ``error_slope_deg`` (where it is above 60 %: on the
+    slopes).
     """
     error = np.degrees(realised - wanted)
-    return {
+    out = {
         "rms_error_deg": float(np.sqrt(np.mean(error**2))),
         "max_error_deg": float(np.max(np.abs(error))),
         "lag_s": tracking_lag(t, wanted, realised, max_lag=period / 4),
         "hysteresis_area_deg2": loop_area(np.degrees(wanted), np.degrees(realised)),
     }
+    if wanted_speed is not None:
+        speed = np.abs(wanted_speed)
+        peak = float(np.max(speed)) if speed.size else 0.0
+        extrema, slopes = speed < 0.2 * peak, speed > 0.6 * peak
+        out["error_extrema_deg"] = (float(np.mean(np.abs(error[extrema])))
+                                    if extrema.any() else float("nan"))
+        out["error_slope_deg"] = (float(np.mean(np.abs(error[slopes])))
+                                  if slopes.any() else float("nan"))
+    return out

@@ -1,10 +1,11 @@
-"""Joint-trajectory tasks: one joint follows a periodic reference, the others hold still."""
+"""Joint-trajectory task: one joint follows a periodic reference, the others hold still."""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -16,24 +17,35 @@ from handeye_hal.task import Task
 from handeye_hal.tasks.metrics import tracking_metrics
 from handeye_hal.types import Reference, RigDescription
 
-__all__ = ["JointSineTask"]
+__all__ = ["JointTrajectoryTask"]
 
 
-class JointSineTask(Task):
-    """``θd(t) = offset + amplitude·sin(2π t / period)`` on one joint (thesis figure 6.10).
+class JointTrajectoryTask(Task):
+    """One joint follows a periodic trajectory; the others are asked to stay at ``hold``.
 
-    The other joints are asked to stay at ``hold`` (rad). Metrics are taken over the last
-    ``metric_periods`` whole periods of the run (see :func:`tracking_metrics`), with a
-    per-period RMS learning curve in the plots.
+    Shapes, with ``u = 2π t / period`` and ``c = amplitude``:
+
+    ``"sine"``
+        ``θd = offset + c·sin(u)``: thesis figures 6.10 and 6.11 (period 2π s gives c·sin(t)).
+    ``"sine-cos2-half"``
+        ``θd = offset + c·sin(u)·cos²(u/2)``: the harder trajectory of section 6.4.2, a sine
+        with a sharp maximum and a flat minimum (peak 0.65·c at u = π/3). The OCR of the
+        thesis reads "sin(t) cos2(11t)"; cos²(11t) would modulate the motion at 3.5 Hz, far
+        above what a 20 ms loop on a pneumatic arm can follow and leaving no "slopes" for
+        the thesis's "less than 0.1° on the slope", so we read it as cos²(t/2).
+
+    Metrics are taken over the last ``metric_periods`` whole periods (see
+    :func:`tracking_metrics`), with a per-period RMS learning curve in the plots.
 
     Parameters
     ----------
     joint : int
         Index of the moving joint.
+    shape : "sine" or "sine-cos2-half"
     amplitude : float
         [rad]; the thesis's ``c``.
     period : float
-        [s]; ``2π`` gives the thesis's ``c·sin(t)``.
+        [s]; ``2π`` gives the thesis's trajectories in t.
     offset : float
         Centre of the motion [rad].
     hold : float
@@ -44,8 +56,9 @@ class JointSineTask(Task):
 
     requires = frozenset({"robot"})
 
-    def __init__(self, *, joint: int = 0, amplitude: float = 0.5, period: float = 2 * math.pi,
-                 offset: float = 0.0, hold: float = 0.0, metric_periods: int = 1) -> None:
+    def __init__(self, *, joint: int = 0, shape: Literal["sine", "sine-cos2-half"] = "sine",
+                 amplitude: float = 0.5, period: float = 2 * math.pi, offset: float = 0.0,
+                 hold: float = 0.0, metric_periods: int = 1) -> None:
         if amplitude < 0:
             raise ConfigError(f"must be >= 0 rad, got {amplitude}", path="amplitude")
         if period <= 0:
@@ -53,11 +66,25 @@ class JointSineTask(Task):
         if metric_periods < 1:
             raise ConfigError(f"must be >= 1, got {metric_periods}", path="metric_periods")
         self.joint = joint
+        self.shape = shape
         self.amplitude = amplitude
         self.period = period
         self.offset = offset
         self.hold = hold
         self.metric_periods = metric_periods
+
+    def profile(self, t: float) -> tuple[float, float, float]:
+        """(θd, dθd/dt, d²θd/dt²) of the moving joint at time t [rad, rad/s, rad/s²]."""
+        w = 2 * math.pi / self.period
+        u = w * t
+        c = self.amplitude
+        if self.shape == "sine":
+            return (self.offset + c * math.sin(u), c * w * math.cos(u),
+                    -c * w * w * math.sin(u))
+        # sin(u)·cos²(u/2) = (sin u + sin(2u)/2)/2
+        return (self.offset + 0.5 * c * (math.sin(u) + 0.5 * math.sin(2 * u)),
+                0.5 * c * w * (math.cos(u) + math.cos(2 * u)),
+                -0.5 * c * w * w * (math.sin(u) + 2 * math.sin(2 * u)))
 
     def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
         super().reset(rig, rng, plant)
@@ -67,7 +94,8 @@ class JointSineTask(Task):
                 f"({', '.join(rig.joint_names) or 'none'})", path="joint")
         limits = rig.joint_limits
         assert limits is not None  # a rig with joints has limits
-        low, high = self.offset - self.amplitude, self.offset + self.amplitude
+        samples = np.array([self.profile(t)[0] for t in np.linspace(0, self.period, 721)])
+        low, high = float(samples.min()), float(samples.max())
         if low < limits.lower[self.joint] or high > limits.upper[self.joint]:
             raise ConfigError(
                 f"the trajectory spans [{low:.4g}, {high:.4g}] rad, outside joint "
@@ -77,13 +105,10 @@ class JointSineTask(Task):
         self._n = rig.n_joints
 
     def reference(self, t: float) -> Reference:
-        w = 2 * math.pi / self.period
         q = np.full(self._n, self.hold)
         dq = np.zeros(self._n)
         ddq = np.zeros(self._n)
-        q[self.joint] = self.offset + self.amplitude * math.sin(w * t)
-        dq[self.joint] = self.amplitude * w * math.cos(w * t)
-        ddq[self.joint] = -self.amplitude * w * w * math.sin(w * t)
+        q[self.joint], dq[self.joint], ddq[self.joint] = self.profile(t)
         return Reference(t=t, q=q, dq=dq, ddq=ddq)
 
     def _columns(self, log: Mapping[str, FloatArray]) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -102,7 +127,8 @@ class JointSineTask(Task):
     def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
         t, wanted, realised = self._columns(log)
         mask = self._window(t)
-        return tracking_metrics(t[mask], wanted[mask], realised[mask], self.period)
+        speed = np.array([self.profile(float(x))[1] for x in t[mask]])
+        return tracking_metrics(t[mask], wanted[mask], realised[mask], self.period, speed)
 
     def learning_curve(self, log: Mapping[str, FloatArray]) -> tuple[FloatArray, FloatArray]:
         """RMS error [deg] of each whole period; returns (period index, rms)."""

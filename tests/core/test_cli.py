@@ -9,7 +9,7 @@ from ..conftest import SCENARIOS
 def test_list_shows_plugins_with_distribution(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
-    assert "fake-arm" in out and "handeye-hal" in out and "joint-sine" in out
+    assert "fake-arm" in out and "handeye-hal" in out and "joint-trajectory" in out
 
 
 def test_run_prints_where_outputs_are(tmp_path, capsys):
@@ -25,7 +25,7 @@ def test_run_prints_where_outputs_are(tmp_path, capsys):
 def test_bad_input_is_one_line_without_traceback(tmp_path, capsys):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\nduration = 1\nperiod = 0.1\n[plant]\nname = "fake-arn"\n'
-                   '[controller]\nname = "joint-p"\n[task]\nname = "joint-sine"\n')
+                   '[controller]\nname = "joint-p"\n[task]\nname = "joint-trajectory"\n')
     assert main(["run", str(bad), "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "did you mean 'fake-arm'" in err

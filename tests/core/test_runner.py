@@ -107,7 +107,7 @@ valves = true
 [controller]
 name = "joint-p"
 [task]
-name = "joint-sine"
+name = "joint-trajectory"
 """)
     with pytest.raises(ConfigError, match="accepts no joint commands"):
         run_scenario(load_scenario(path), tmp_path / "run", progress=False)

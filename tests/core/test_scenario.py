@@ -15,7 +15,7 @@ joints = 2
 [controller]
 name = "joint-p"
 [task]
-name = "joint-sine"
+name = "joint-trajectory"
 amplitude_deg = 10
 """
 

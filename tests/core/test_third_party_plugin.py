@@ -84,7 +84,7 @@ def test_third_party_controller_is_listed_and_runs(installed, tmp_path):
         name = "bang-bang"
         speed_deg_s = 60
         [task]
-        name = "joint-sine"
+        name = "joint-trajectory"
         amplitude_deg = 10
     """))
     out = tmp_path / "run"
