@@ -11,6 +11,7 @@ import numpy as np
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.devices import Camera, Gripper, PressureValve, Robot
+from handeye_hal.errors import ConfigError
 from handeye_hal.types import RigDescription
 
 __all__ = ["DeviceSet", "Plant", "Steppable"]
@@ -100,9 +101,18 @@ class Plant(Steppable):
     def set_state(self, state: Mapping[str, FloatArray]) -> None:
         """Restore a snapshot returned by :meth:`get_state`."""
 
+    adjustable: frozenset[str] = frozenset()
+    """Names of the quantities :meth:`adjust` can change during a run (scenario events)."""
+
     def truth(self) -> dict[str, FloatArray]:
         """Ground-truth quantities by name (arrays, SI), for metrics only."""
         return {}
+
+    def adjust(self, name: str, value: float) -> None:
+        """Change the quantity ``name`` (one of :attr:`adjustable`) to ``value`` (SI) now."""
+        raise ConfigError(
+            f"{type(self).__name__} has no adjustable quantity {name!r}; it offers "
+            f"{', '.join(sorted(self.adjustable)) or 'none'}")
 
     def close(self) -> None:
         """Close every device the plant owns; idempotent."""

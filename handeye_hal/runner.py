@@ -34,7 +34,7 @@ from handeye_hal.plant import DeviceSet, Plant, Steppable
 from handeye_hal.plotting import plot_standard
 from handeye_hal.recording import RunRecorder
 from handeye_hal.registry import Registry, default_registry
-from handeye_hal.scenario import PluginConfig, Scenario
+from handeye_hal.scenario import Event, PluginConfig, Scenario
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 
@@ -124,6 +124,13 @@ def build(scenario: Scenario, *, registry: Registry | None = None,
                 raise ConfigError(f"{scenario.plant.name!r} is not a Plant", path="plant.name")
             plant.reset(int(plant_seq.generate_state(1)[0]))
             devices = plant.devices
+            for i, event in enumerate(scenario.events):
+                for name in event.changes:
+                    if name not in plant.adjustable:
+                        raise ConfigError(
+                            f"{scenario.plant.name!r} cannot adjust {name!r} during a run; it "
+                            f"offers {', '.join(sorted(plant.adjustable)) or 'nothing'}",
+                            path=f"events[{i}].set.{name}")
         for i, config in enumerate(scenario.drivers):
             driver = _construct(config, f"drivers[{i}]", registry)
             opened.append(driver)
@@ -195,7 +202,7 @@ def run_scenario(
         with _progress(scenario, progress) as bar:
             clock.start()
             for tick in _ticks(rig, recorder, steppables, clock, scenario.period,
-                               scenario.n_ticks):
+                               scenario.n_ticks, scenario.events):
                 ticks = tick + 1
                 sim_time = ticks * scenario.period
                 bar.update(1)
@@ -218,12 +225,19 @@ def run_scenario(
 
 
 def _ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], clock: Clock,
-           period: float, n_ticks: int) -> Iterator[int]:
+           period: float, n_ticks: int, events: tuple[Event, ...]) -> Iterator[int]:
     devices = rig.devices
     channels = rig.description.valve_channels
     joints = rig.description.joint_names
+    applied = 0
     for tick in range(n_ticks):
         t = tick * period
+        while applied < len(events) and events[applied].at <= t + 1e-9:
+            assert rig.plant is not None  # checked when the scenario was read
+            for name, value in events[applied].changes.items():
+                rig.plant.adjust(name, value)
+                log.info("t = %.3f s: %s set to %g", t, name, value)
+            applied += 1
         observation = Observation(
             t=t,
             joints=devices.robot.read_state() if devices.robot else None,
@@ -235,8 +249,11 @@ def _ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], clock: 
         _apply(devices, command)
         truth = rig.plant.truth() if rig.plant else {}
         rig.task.update(observation, reference, command, truth)
-        recorder.append(_row(t, observation, reference, command, joints, channels,
-                             rig.controller.diagnostics(), rig.task.signals(), truth))
+        row = _row(t, observation, reference, command, joints, channels,
+                   rig.controller.diagnostics(), rig.task.signals(), truth)
+        if events:
+            row["events"] = float(applied)
+        recorder.append(row)
         for item in steppables:
             item.step(period)
         clock.wait()
@@ -303,6 +320,7 @@ def _declare_columns(recorder: RunRecorder, rig: Rig) -> None:
         recorder.declare(f"p_cmd.{channel}", "Pa", f"pressure set-point of {channel}")
     recorder.declare("t", "s", "simulated time of the tick")
     recorder.declare("frame.sequence", "1", "camera frame counter")
+    recorder.declare("events", "1", "number of scenario events applied so far")
 
 
 def _finish(recorder: RunRecorder, rig: Rig | None, scenario: Scenario,

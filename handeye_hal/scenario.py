@@ -41,8 +41,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["PluginConfig", "RecordingConfig", "Scenario", "apply_overrides", "load_scenario",
-           "parse_scenario"]
+__all__ = ["Event", "PluginConfig", "RecordingConfig", "Scenario", "apply_overrides",
+           "load_scenario", "parse_scenario"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,14 @@ class PluginConfig:
     kind: str
     name: str
     params: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+
+
+@dataclass(frozen=True)
+class Event:
+    """A change to the plant during a run: at time ``at`` [s], ``plant.adjust(k, v)``."""
+
+    at: float
+    changes: Mapping[str, float]
 
 
 @dataclass(frozen=True)
@@ -90,6 +98,8 @@ class Scenario:
     drivers : tuple of PluginConfig
     controller, task : PluginConfig
     recording : RecordingConfig
+    events : tuple of Event
+        Changes to the plant during the run, in time order.
     source : Path or None
         The file the scenario was read from.
     """
@@ -105,6 +115,7 @@ class Scenario:
     realtime: bool = False
     description: str = ""
     recording: RecordingConfig = RecordingConfig()
+    events: tuple[Event, ...] = ()
     source: Path | None = None
 
     @property
@@ -129,6 +140,8 @@ class Scenario:
         out["task"] = _plugin_dict(self.task)
         out["recording"] = {"plots": self.recording.plots,
                             "flush_interval": self.recording.flush_interval}
+        if self.events:
+            out["events"] = [{"at": e.at, "set": dict(e.changes)} for e in self.events]
         return out
 
 
@@ -163,7 +176,11 @@ def _recording(*, plots: bool = True, flush_interval: float = 0.5) -> None:
     """Schema of the ``[recording]`` table."""
 
 
-_SECTIONS = ("plant", "drivers", "controller", "task", "recording")
+def _event(*, at: float, set: dict[str, float]) -> None:
+    """Schema of one ``[[events]]`` table: ``at`` [s] and a table of plant quantities."""
+
+
+_SECTIONS = ("plant", "drivers", "controller", "task", "recording", "events")
 
 
 def load_scenario(
@@ -241,10 +258,34 @@ def parse_scenario(
     recording = RecordingConfig(**bind_parameters(_recording, recording_raw, path="recording"))
     if recording.flush_interval <= 0:
         raise ConfigError("must be > 0 s", path="recording.flush_interval")
+    events = _events(raw.get("events", []), fields["duration"], plant is not None)
     return Scenario(
         plant=plant, drivers=drivers, controller=controller, task=task,
-        recording=recording, source=source, **fields,
+        recording=recording, events=events, source=source, **fields,
     )
+
+
+def _events(raw: Any, duration: float, has_plant: bool) -> tuple[Event, ...]:
+    if not isinstance(raw, list):
+        raise ConfigError("expected an array of tables ([[events]])", path="events")
+    events = []
+    for i, table in enumerate(raw):
+        path = f"events[{i}]"
+        if not isinstance(table, Mapping):
+            raise ConfigError("expected a table", path=path)
+        bound = bind_parameters(_event, table, path=path)
+        if not 0 <= bound["at"] <= duration:
+            raise ConfigError(f"must be in [0, duration] s, got {bound['at']}", path=f"{path}.at")
+        changes = {}
+        for key, value in bound["set"].items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ConfigError(f"expected a number, got {value!r}", path=f"{path}.set.{key}")
+            changes[key] = float(value)
+        if not has_plant:
+            raise ConfigError("events change a simulated plant; this scenario has none",
+                              path=path)
+        events.append(Event(at=bound["at"], changes=MappingProxyType(changes)))
+    return tuple(sorted(events, key=lambda e: e.at))
 
 
 def _plugin(

@@ -128,7 +128,31 @@ class JointTrajectoryTask(Task):
         t, wanted, realised = self._columns(log)
         mask = self._window(t)
         speed = np.array([self.profile(float(x))[1] for x in t[mask]])
-        return tracking_metrics(t[mask], wanted[mask], realised[mask], self.period, speed)
+        out = tracking_metrics(t[mask], wanted[mask], realised[mask], self.period, speed)
+        if "events" in log and np.any(log["events"] > 0):
+            out.update(self.recovery(log))
+        return out
+
+    def recovery(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
+        """How the error reacts to the first scenario event (e.g. a payload change).
+
+        ``baseline_rms_deg``: mean RMS error of the (up to) three whole periods before the
+        event. ``peak_rms_after_change_deg``: the worst whole period after it.
+        ``recovery_periods``: whole periods after the event until one has an RMS error at
+        most max(1.5·baseline, baseline + 0.25°); NaN if none does.
+        """
+        change = float(log["t"][np.argmax(log["events"] > 0)])
+        periods, rms = self.learning_curve(log)
+        first_after = math.ceil(change / self.period - 1e-9)
+        before = rms[(periods < math.floor(change / self.period + 1e-9))][-3:]
+        after = rms[periods >= first_after]
+        if before.size == 0 or after.size == 0:
+            return {"recovery_periods": math.nan}
+        baseline = float(np.mean(before))
+        threshold = max(1.5 * baseline, baseline + 0.25)
+        recovered = np.flatnonzero(after <= threshold)
+        return {"baseline_rms_deg": baseline, "peak_rms_after_change_deg": float(after.max()),
+                "recovery_periods": float(recovered[0] + 1) if recovered.size else math.nan}
 
     def learning_curve(self, log: Mapping[str, FloatArray]) -> tuple[FloatArray, FloatArray]:
         """RMS error [deg] of each whole period; returns (period index, rms)."""

@@ -239,6 +239,20 @@ class SoftArmPlant(Plant):
         return self._p.copy()
 
     # -- changes during a run -----------------------------------------------------------
+    adjustable = frozenset({"payload", "thermal_drift_rate", "thermal_offset"})
+
+    def adjust(self, name: str, value: float) -> None:
+        """Scenario events: ``payload`` [kg], ``thermal_drift_rate`` [1/s],
+        ``thermal_offset`` [1]."""
+        if name == "payload":
+            self.set_payload(value)
+        elif name == "thermal_drift_rate":
+            self.set_thermal_drift_rate(value)
+        elif name == "thermal_offset":
+            self.set_thermal_offset(value)
+        else:
+            super().adjust(name, value)
+
     @property
     def payload(self) -> float:
         return self._model.payload

@@ -1,0 +1,21 @@
+"""The learning core shared by every learning controller.
+
+- :mod:`.network` — feed-forward networks with analytic gradients over a sample set
+- :mod:`.optimizers` — the minimisers of thesis section 2.3
+- :mod:`.memory` — sample memories: the hypercube of bins and a FIFO short-term memory
+- :mod:`.derivatives` — θ, θ', θ'' from noisy samples by an orthonormal-polynomial fit (B.5)
+- :mod:`.learner` — training beside the control loop, publishing weights
+- :mod:`.storage` — saving and loading learned state in open formats (JSON + ``.npz``)
+"""
+
+from handeye_controllers.learning.derivatives import DerivativeEstimate, PolynomialDerivatives
+from handeye_controllers.learning.learner import BackgroundLearner, InlineLearner, Learner
+from handeye_controllers.learning.memory import FifoMemory, HypercubeBins, SampleMemory
+from handeye_controllers.learning.network import Network
+from handeye_controllers.learning.optimizers import METHODS, MinimizeResult, minimize
+
+__all__ = [
+    "METHODS", "BackgroundLearner", "DerivativeEstimate", "FifoMemory", "HypercubeBins",
+    "InlineLearner", "Learner", "MinimizeResult", "Network", "PolynomialDerivatives",
+    "SampleMemory", "minimize",
+]

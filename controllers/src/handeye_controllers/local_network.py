@@ -1,0 +1,317 @@
+"""The local-network pressure controller of thesis section 6.3.
+
+Per joint, a network ``(p1, θ, θ', θ'', θd, θd', θd'') → p1`` with 15 hidden units learns
+the inverse dynamics of the joint from what the arm actually did: after each tick the
+sample ``(p1[i], θ[i], θ'[i], θ''[i], θ[i+1], θ'[i+1], θ''[i+1]) → p1[i+1]`` says which
+command took the joint from state i to state i+1. To act, the network is asked for the
+command that takes the current state to the *wanted* next state. The total pressure
+p1 + p2 is held constant, so p2 follows from p1. Derivatives come from the
+orthonormal-polynomial fit of appendix B.5. Learning starts at the first tick; nothing is
+trained offline.
+
+Three choices make this work on the simulated arm, each measured (docs/controllers.md):
+
+- A learning sample is assembled ``sample_half_window`` ticks late, from derivative fits
+  *centred* on ticks i and i+1. An end-point fit at i+1 cannot yet see what the command
+  of tick i did (a 20 ms pressure change moves the joint by a few encoder counts), so
+  the command would be unidentifiable from the sample; the centred fit sees it.
+- Weight decay: θ'[i], θ''[i] and θ'[i+1] are almost collinear in the samples; without a
+  penalty the network exploits that and its output swings with tiny input changes.
+- The wanted next state is the trajectory's when the joint is on it; off it, a state the
+  joint can reach, heading back with ``tracking_rate``.
+
+Inputs and output are scaled to about [−1, 1]: pressures by the total pressure, angles by
+the joint range, velocities and accelerations by ``velocity_scale`` and
+``acceleration_scale``. Samples go to a hypercube of bins over that space (one per
+granularity given; several learners of different granularity feed the controller, which
+uses the one that fits the newest samples best).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from handeye_controllers.learning.derivatives import PolynomialDerivatives, fit_derivatives
+from handeye_controllers.learning.learner import (
+    BackgroundLearner,
+    InlineLearner,
+    Learner,
+    best_learner,
+)
+from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
+from handeye_controllers.learning.network import Network
+from handeye_controllers.learning.storage import load_arrays, save_arrays
+from handeye_hal.arrays import FloatArray
+from handeye_hal.controller import Controller, LearnedState
+from handeye_hal.errors import ConfigError
+from handeye_hal.types import Command, Observation, Reference, RigDescription
+
+__all__ = ["LocalNetworkController"]
+
+N_INPUTS = 7
+
+
+class _Joint:
+    """Everything one joint's controller keeps: estimators, learners, recent history."""
+
+    def __init__(self, learners: list[Learner], window: int, half_window: int) -> None:
+        self.learners = learners
+        self.recent = FifoMemory(N_INPUTS, 1, capacity=50)  # to pick the best learner
+        self.derivatives = PolynomialDerivatives(window=window, degree=2)
+        # (t, θ, scaled p1, scaled command) of the last 2h+1 ticks, for centred estimates
+        self.history: deque[list[float]] = deque(maxlen=2 * half_window + 1)
+        self.previous_centre: FloatArray | None = None  # scaled state at the centre, one tick ago
+
+
+class LocalNetworkController(Controller, LearnedState):
+    """Learning pressure controller, one network per joint (thesis 6.3).
+
+    Parameters
+    ----------
+    hidden : int
+        Hidden units per network (15 in the thesis).
+    total_pressure : float
+        p1 + p2 held for every joint [Pa].
+    method : str
+        Minimiser of the learning core (``"cg"``: Polak-Ribière with Powell restarts).
+    learning : "inline" or "background"
+        ``inline`` trains a bounded round in every tick (deterministic; for simulated
+        runs); ``background`` trains in threads beside the loop (for real-time runs).
+    evaluations_per_round : int
+        Error-and-gradient evaluations per training round.
+    granularity : tuple of int
+        Bins per input dimension of each learner's hypercube.
+    replace : "newer" or "better"
+        What replaces a sample in an occupied bin (``newer`` keeps adapting).
+    velocity_scale : float
+        Joint speed that maps to 1 [rad/s].
+    acceleration_scale : float
+        Joint acceleration that maps to 1 [rad/s²].
+    derivative_window : int
+        Samples in the end-point polynomial fit of θ used to act.
+    sample_half_window : int
+        Half width h of the centred fits used for learning samples; samples arrive h
+        ticks late.
+    weight_decay : float
+        Penalty on the squared weights per sample.
+    exploration : float
+        Standard deviation of random changes to p1 while learning, as a fraction of the
+        total pressure; decays over ``exploration_time``.
+    exploration_time : float
+        [s]
+    tracking_rate : float
+        How fast the wanted next state returns to the trajectory when the joint is off it
+        [1/s] (critically damped: θ''w = θ''d + 2λ(θ'd − θ') + λ²(θd − θ)).
+    """
+
+    requires = frozenset({"robot", "valves"})
+
+    def __init__(
+        self,
+        rig: RigDescription,
+        *,
+        hidden: int = 15,
+        total_pressure: float = 4.4e5,
+        method: str = "cg",
+        learning: Literal["inline", "background"] = "inline",
+        evaluations_per_round: int = 40,
+        granularity: tuple[int, ...] = (6,),
+        replace: Literal["newer", "better"] = "newer",
+        velocity_scale: float = 1.0,
+        acceleration_scale: float = 5.0,
+        derivative_window: int = 9,
+        sample_half_window: int = 3,
+        weight_decay: float = 1e-4,
+        exploration: float = 0.1,
+        exploration_time: float = 60.0,
+        tracking_rate: float = 4.0,
+    ) -> None:
+        super().__init__(rig)
+        if rig.n_channels != 2 * rig.n_joints:
+            raise ConfigError(
+                f"needs two valve channels per joint (agonist, antagonist); the rig has "
+                f"{rig.n_joints} joints and {rig.n_channels} channels")
+        high = rig.pressure_range[1]
+        if not 0 < total_pressure <= 2 * high:
+            raise ConfigError(f"must be in (0, {2 * high:.6g}] Pa, got {total_pressure}",
+                              path="total_pressure")
+        if hidden < 1:
+            raise ConfigError(f"must be >= 1, got {hidden}", path="hidden")
+        if not granularity or min(granularity) < 1:
+            raise ConfigError(f"expected one or more bin counts >= 1, got {granularity}",
+                              path="granularity")
+        for key, value in (("velocity_scale", velocity_scale), ("tracking_rate", tracking_rate),
+                           ("acceleration_scale", acceleration_scale),
+                           ("evaluations_per_round", evaluations_per_round)):
+            if not value > 0:
+                raise ConfigError(f"must be > 0, got {value}", path=key)
+        if derivative_window < 3 or sample_half_window < 1:
+            raise ConfigError("derivative_window must be >= 3 and sample_half_window >= 1")
+        if weight_decay < 0:
+            raise ConfigError(f"must be >= 0, got {weight_decay}", path="weight_decay")
+        if exploration < 0 or exploration_time < 0:
+            raise ConfigError("must be >= 0", path="exploration")
+        self.network = Network(N_INPUTS, hidden, 1)
+        self.hidden = hidden
+        self.total = total_pressure
+        self.method = method
+        self.learning = learning
+        self.evaluations_per_round = evaluations_per_round
+        self.granularity = tuple(granularity)
+        self.replace = replace
+        self.velocity_scale = velocity_scale
+        self.acceleration_scale = acceleration_scale
+        self.derivative_window = derivative_window
+        self.sample_half_window = sample_half_window
+        self.weight_decay = weight_decay
+        self.exploration = exploration
+        self.exploration_time = exploration_time
+        self.tracking_rate = tracking_rate
+        assert rig.joint_limits is not None
+        self._range = np.maximum(np.abs(rig.joint_limits.lower), np.abs(rig.joint_limits.upper))
+        self._p_low = max(rig.pressure_range[0], total_pressure - high)
+        self._p_high = min(high, total_pressure - rig.pressure_range[0])
+        self._joints: list[_Joint] = []
+        self.reset(np.random.default_rng(0))
+
+    # -- scaling ------------------------------------------------------------------------
+    def _state(self, j: int, p1: float, theta: float, rate: float, acc: float) -> FloatArray:
+        return np.array([2 * p1 / self.total - 1, theta / self._range[j],
+                         rate / self.velocity_scale, acc / self.acceleration_scale])
+
+    def _pressure(self, scaled: float) -> float:
+        return float(np.clip(0.5 * (scaled + 1) * self.total, self._p_low, self._p_high))
+
+    # -- the Controller interface ---------------------------------------------------------
+    def reset(self, rng: np.random.Generator) -> None:
+        """Start an episode; learned weights and samples are kept."""
+        self._rng = rng
+        self._t0: float | None = None
+        if not self._joints:
+            self._joints = [self._new_joint(rng) for _ in range(self.rig.n_joints)]
+        for joint in self._joints:
+            joint.derivatives.reset()
+            joint.history.clear()
+            joint.previous_centre = None
+        self._diagnostics = {"samples": 0.0, "train_error": float("nan"),
+                             "rate_estimate": 0.0, "learner": 0.0}
+
+    def _new_joint(self, rng: np.random.Generator) -> _Joint:
+        weights = self.network.initial_weights(rng, scale=0.5)
+        learners: list[Learner] = []
+        for cells in self.granularity:
+            memory = HypercubeBins(low=[-1.0] * N_INPUTS, high=[1.0] * N_INPUTS,
+                                   granularity=cells, n_outputs=1, replace=self.replace)
+            kind = InlineLearner if self.learning == "inline" else BackgroundLearner
+            learners.append(kind(self.network, memory, weights, method=self.method,
+                                 evaluations_per_round=self.evaluations_per_round,
+                                 weight_decay=self.weight_decay))
+        return _Joint(learners, self.derivative_window, self.sample_half_window)
+
+    def step(self, observation: Observation, reference: Reference) -> Command:
+        assert observation.joints is not None and observation.pressures is not None
+        t = observation.t
+        dt = self.rig.control_period
+        self._t0 = t if self._t0 is None else self._t0
+        q_ref = observation.joints.q if reference.q is None else reference.q
+        dq_ref = np.zeros_like(q_ref) if reference.dq is None else reference.dq
+        ddq_ref = np.zeros_like(q_ref) if reference.ddq is None else reference.ddq
+        p = np.empty(2 * self.rig.n_joints)
+        kp, kv = self.tracking_rate**2, 2 * self.tracking_rate
+        for j, joint in enumerate(self._joints):
+            theta_measured = float(observation.joints.q[j])
+            p1_measured = float(observation.pressures.p[2 * j])
+            joint.history.append([t, theta_measured, 2 * p1_measured / self.total - 1, 0.0])
+            self._learn(j, joint)
+            estimate = joint.derivatives.update(t, theta_measured)
+            theta, rate = estimate.value, estimate.rate
+            state = self._state(j, p1_measured, theta, rate, estimate.acceleration)
+            # The state to reach one period ahead: on the trajectory it is the trajectory's
+            # next state; off it, a state the joint can reach, heading back to it.
+            acc = float(ddq_ref[j] + kv * (dq_ref[j] - rate) + kp * (q_ref[j] - theta))
+            wanted = self._state(j, 0.0, theta + rate * dt + 0.5 * acc * dt * dt,
+                                 rate + acc * dt, acc)[1:]
+            learner = best_learner(joint.learners, *joint.recent.arrays()) \
+                if len(joint.learners) > 1 else joint.learners[0]
+            scaled = float(self.network.forward(learner.weights(),
+                                                np.concatenate([state, wanted])[None, :])[0, 0])
+            scaled += self._exploration_noise(t)
+            p1 = self._pressure(scaled)
+            joint.history[-1][3] = 2 * p1 / self.total - 1
+            p[2 * j] = p1
+            p[2 * j + 1] = float(np.clip(self.total - p1, self._p_low, self._p_high))
+            if j == 0:
+                self._diagnostics = {
+                    "samples": float(len(learner.memory)),
+                    "train_error": float(learner.last_error),
+                    "rate_estimate": rate,
+                    "learner": float(joint.learners.index(learner)),
+                }
+        return Command(pressures=p)
+
+    def _learn(self, j: int, joint: _Joint) -> None:
+        """Add the sample that the centred fit of the middle of the history completes."""
+        history = joint.history
+        if len(history) < history.maxlen:  # type: ignore[operator]
+            return
+        h = self.sample_half_window
+        times = np.array([row[0] for row in history])
+        angles = np.array([row[1] for row in history])
+        fit = fit_derivatives(times, angles, at=float(times[h]), degree=2)
+        centre = np.array([history[h][2], fit.value / self._range[j],
+                           fit.rate / self.velocity_scale,
+                           fit.acceleration / self.acceleration_scale])
+        if joint.previous_centre is not None:
+            x = np.concatenate([joint.previous_centre, centre[1:]])
+            y = np.array([history[h - 1][3]])  # the command that led from there to here
+            for learner in joint.learners:
+                learner.add(x, y)
+            joint.recent.add(x, y)
+        joint.previous_centre = centre
+
+    def _exploration_noise(self, t: float) -> float:
+        if not self.exploration or self._t0 is None:
+            return 0.0
+        fade = max(0.0, 1.0 - (t - self._t0) / self.exploration_time) \
+            if self.exploration_time > 0 else 0.0
+        return float(2 * self.exploration * fade * self._rng.standard_normal()) if fade else 0.0
+
+    def diagnostics(self) -> dict[str, float]:
+        return dict(self._diagnostics)
+
+    def close(self) -> None:
+        for joint in self._joints:
+            for learner in joint.learners:
+                learner.close()
+
+    # -- learned state ----------------------------------------------------------------------
+    def save_learned(self, directory: Path) -> None:
+        arrays: dict[str, FloatArray] = {}
+        for j, joint in enumerate(self._joints):
+            for k, learner in enumerate(joint.learners):
+                x, y = learner.memory.arrays()
+                arrays[f"j{j}.l{k}.weights"] = learner.weights()
+                arrays[f"j{j}.l{k}.x"], arrays[f"j{j}.l{k}.y"] = x, y
+        save_arrays(Path(directory), {
+            "controller": "local-network", "joints": list(self.rig.joint_names),
+            "hidden": self.hidden, "granularity": list(self.granularity),
+            "total_pressure": self.total, "velocity_scale": self.velocity_scale,
+            "acceleration_scale": self.acceleration_scale}, arrays)
+
+    def load_learned(self, directory: Path) -> None:
+        description, arrays = load_arrays(Path(directory))
+        mine = {"controller": "local-network", "joints": list(self.rig.joint_names),
+                "hidden": self.hidden, "granularity": list(self.granularity)}
+        for key, value in mine.items():
+            if description.get(key) != value:
+                raise ConfigError(f"learned state in {directory} has {key} = "
+                                  f"{description.get(key)!r}, this controller {value!r}")
+        for j, joint in enumerate(self._joints):
+            for k, learner in enumerate(joint.learners):
+                learner.set_weights(arrays[f"j{j}.l{k}.weights"])
+                for x, y in zip(arrays[f"j{j}.l{k}.x"], arrays[f"j{j}.l{k}.y"], strict=True):
+                    learner.memory.add(x, y)
