@@ -87,6 +87,9 @@ class LocalNetworkController(Controller, LearnedState):
         Bins per input dimension of each learner's hypercube.
     replace : "newer" or "better"
         What replaces a sample in an occupied bin (``newer`` keeps adapting).
+    memory_span : int
+        Forget samples after this many newer ones (0: never); see
+        :class:`~handeye_controllers.learning.memory.HypercubeBins`.
     velocity_scale : float
         Joint speed that maps to 1 [rad/s].
     acceleration_scale : float
@@ -121,6 +124,7 @@ class LocalNetworkController(Controller, LearnedState):
         evaluations_per_round: int = 40,
         granularity: tuple[int, ...] = (6,),
         replace: Literal["newer", "better"] = "newer",
+        memory_span: int = 0,
         velocity_scale: float = 1.0,
         acceleration_scale: float = 5.0,
         derivative_window: int = 9,
@@ -163,6 +167,9 @@ class LocalNetworkController(Controller, LearnedState):
         self.evaluations_per_round = evaluations_per_round
         self.granularity = tuple(granularity)
         self.replace = replace
+        if memory_span < 0:
+            raise ConfigError(f"must be >= 0, got {memory_span}", path="memory_span")
+        self.memory_span = memory_span
         self.velocity_scale = velocity_scale
         self.acceleration_scale = acceleration_scale
         self.derivative_window = derivative_window
@@ -205,7 +212,8 @@ class LocalNetworkController(Controller, LearnedState):
         learners: list[Learner] = []
         for cells in self.granularity:
             memory = HypercubeBins(low=[-1.0] * N_INPUTS, high=[1.0] * N_INPUTS,
-                                   granularity=cells, n_outputs=1, replace=self.replace)
+                                   granularity=cells, n_outputs=1, replace=self.replace,
+                                   max_age=self.memory_span)
             kind = InlineLearner if self.learning == "inline" else BackgroundLearner
             learners.append(kind(self.network, memory, weights, method=self.method,
                                  evaluations_per_round=self.evaluations_per_round,

@@ -94,11 +94,15 @@ class HypercubeBins(SampleMemory):
         Bins per input dimension.
     n_outputs : int
     replace : "better" or "newer"
+    max_age : int
+        Forget a sample once this many newer samples have been offered (0: never). A
+        finite age lets the memory follow a change of the plant: old samples in cells the
+        plant no longer visits would otherwise contradict the new ones for ever.
     """
 
     def __init__(self, low: Sequence[float], high: Sequence[float],
                  granularity: int | Sequence[int], n_outputs: int,
-                 replace: Literal["better", "newer"] = "better") -> None:
+                 replace: Literal["better", "newer"] = "better", max_age: int = 0) -> None:
         self.low = np.asarray(low, dtype=float)
         self.high = np.asarray(high, dtype=float)
         if self.low.shape != self.high.shape or self.low.ndim != 1:
@@ -113,7 +117,12 @@ class HypercubeBins(SampleMemory):
         if replace not in ("better", "newer"):
             raise ValueError(f"replace must be 'better' or 'newer', got {replace!r}")
         self.replace = replace
-        self._cells: dict[tuple[int, ...], tuple[FloatArray, FloatArray, float]] = {}
+        if max_age < 0:
+            raise ValueError(f"max_age must be >= 0, got {max_age}")
+        self.max_age = max_age
+        self._offered = 0
+        # cell -> (input, target, quality, when it was stored, counted in offered samples)
+        self._cells: dict[tuple[int, ...], tuple[FloatArray, FloatArray, float, int]] = {}
         self._lock = threading.Lock()
         self.version = 0
 
@@ -127,15 +136,28 @@ class HypercubeBins(SampleMemory):
         x, y = _checked(x, y, self.n_inputs, self.n_outputs)
         key = self.cell(x)
         with self._lock:
+            self._offered += 1
             held = self._cells.get(key)
-            if held is not None and self.replace == "better" and quality > held[2]:
+            if (held is not None and self.replace == "better" and quality > held[2]
+                    and not self._expired(held)):
                 return False
-            self._cells[key] = (x, y, float(quality))
+            self._cells[key] = (x, y, float(quality), self._offered)
             self.version += 1
+            if self.max_age and self._offered % self.max_age == 0:
+                self._forget()
         return True
+
+    def _expired(self, sample: tuple[FloatArray, FloatArray, float, int]) -> bool:
+        return bool(self.max_age) and self._offered - sample[3] >= self.max_age
+
+    def _forget(self) -> None:
+        for key in [k for k, s in self._cells.items() if self._expired(s)]:
+            del self._cells[key]
 
     def arrays(self) -> tuple[FloatArray, FloatArray]:
         with self._lock:
+            if self.max_age:
+                self._forget()
             samples = list(self._cells.values())
         if not samples:
             return np.zeros((0, self.n_inputs)), np.zeros((0, self.n_outputs))

@@ -154,7 +154,7 @@ def _line_minimum(counted: _Counted, w: FloatArray, d: FloatArray, error: float,
     it is retried along shorter multiples of ``d``.
     """
     with warnings.catch_warnings():  # a failed search is handled here and by the caller
-        warnings.filterwarnings("ignore", message="The line search algorithm")
+        warnings.filterwarnings("ignore", message="(The line search algorithm|Rounding errors)")
         for shrink in (1.0, 1e-1, 1e-2, 1e-3):
             old = previous_error if shrink == 1.0 else None
             alpha = scipy.optimize.line_search(counted.f, counted.g, w, shrink * d, gfk=g,

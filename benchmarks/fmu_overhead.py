@@ -1,0 +1,82 @@
+"""Wall time of a 60 s SoftArm simulation through the FMU (fmpy) against the plant in-process.
+
+Both runs: one joint, 20 ms communication/control period, the same pressure programme,
+the FMU sub-stepping as it always does (10 ms). The in-process run is the baseline,
+measured in the same run; the ratio is FMU time / in-process time.
+
+    python benchmarks/fmu_overhead.py            # 60 s simulated
+    python benchmarks/fmu_overhead.py --short    # 2 s, correctness only (CI)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from fmpy import simulate_fmu
+
+from handeye_plants.softarm import SoftArmPlant
+from handeye_plants.softarm.fmu import MAX_SUBSTEP, export_fmu
+
+STEP = 0.02
+
+
+def programme(duration: float) -> np.ndarray:
+    t = np.round(np.arange(0.0, duration + STEP / 2, STEP), 9)
+    dp = 1.2e5 * np.sin(t)
+    return np.array(list(zip(t, 2.2e5 + dp / 2, 2.2e5 - dp / 2, strict=True)),
+                    dtype=[("time", float), ("j2.agonist.p_set", float),
+                           ("j2.antagonist.p_set", float)])
+
+
+def in_process(table: np.ndarray) -> tuple[float, float]:
+    plant = SoftArmPlant(joints=1)
+    steps = max(1, int(np.ceil(STEP / MAX_SUBSTEP - 1e-9)))
+    start = time.perf_counter()
+    for row in table[:-1]:
+        plant.command_pressures(np.array([row[1], row[2]]))
+        for _ in range(steps):
+            plant.step(STEP / steps)
+    wall = time.perf_counter() - start
+    theta = float(plant.truth()["q"][0])
+    plant.close()
+    return wall, theta
+
+
+def through_fmu(fmu: Path, table: np.ndarray, duration: float) -> tuple[float, float]:
+    start = time.perf_counter()
+    result = simulate_fmu(str(fmu), stop_time=duration, step_size=STEP, output_interval=STEP,
+                          input=table)
+    return time.perf_counter() - start, float(result["j2.theta"][-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--short", action="store_true")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    duration = 2.0 if args.short else 60.0
+    table = programme(duration)
+    with tempfile.TemporaryDirectory() as work:
+        fmu = export_fmu(joints=1, output=Path(work) / "SoftArm.fmu")
+        fmu_wall, fmu_theta = through_fmu(fmu, table, duration)
+    base_wall, base_theta = in_process(table)
+    if abs(fmu_theta - base_theta) > 1e-9:
+        raise SystemExit(f"FMU and in-process runs disagree: {fmu_theta} vs {base_theta} rad")
+    figures = {"simulated_s": duration, "in_process_wall_s": round(base_wall, 3),
+               "fmu_wall_s": round(fmu_wall, 3), "ratio": round(fmu_wall / base_wall, 2)}
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return
+    print(f"SoftArm, 1 joint, {duration:g} s simulated at {STEP * 1e3:.0f} ms steps"
+          + (" (short run: not a measurement)" if args.short else ""))
+    print(f"  in-process {base_wall:7.3f} s   through fmpy {fmu_wall:7.3f} s   "
+          f"ratio {fmu_wall / base_wall:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
