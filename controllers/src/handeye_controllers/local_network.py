@@ -87,9 +87,12 @@ class LocalNetworkController(Controller, LearnedState):
         Bins per input dimension of each learner's hypercube.
     replace : "newer" or "better"
         What replaces a sample in an occupied bin (``newer`` keeps adapting).
-    memory_span : int
-        Forget samples after this many newer ones (0: never); see
-        :class:`~handeye_controllers.learning.memory.HypercubeBins`.
+    memory_span : tuple of int
+        Per learner (one entry per ``granularity`` entry, or empty for none): forget
+        samples after this many newer ones (0: never); see
+        :class:`~handeye_controllers.learning.memory.HypercubeBins`. A coarse learner
+        that forgets beside a fine one that remembers follows changes of the plant fast
+        without losing accuracy (thesis 4.2.4).
     velocity_scale : float
         Joint speed that maps to 1 [rad/s].
     acceleration_scale : float
@@ -124,7 +127,7 @@ class LocalNetworkController(Controller, LearnedState):
         evaluations_per_round: int = 40,
         granularity: tuple[int, ...] = (6,),
         replace: Literal["newer", "better"] = "newer",
-        memory_span: int = 0,
+        memory_span: tuple[int, ...] = (),
         velocity_scale: float = 1.0,
         acceleration_scale: float = 5.0,
         derivative_window: int = 9,
@@ -167,9 +170,11 @@ class LocalNetworkController(Controller, LearnedState):
         self.evaluations_per_round = evaluations_per_round
         self.granularity = tuple(granularity)
         self.replace = replace
-        if memory_span < 0:
-            raise ConfigError(f"must be >= 0, got {memory_span}", path="memory_span")
-        self.memory_span = memory_span
+        if memory_span and (len(memory_span) != len(granularity) or min(memory_span) < 0):
+            raise ConfigError(f"expected one span >= 0 per granularity entry "
+                              f"({len(granularity)}), got {list(memory_span)}",
+                              path="memory_span")
+        self.memory_span = tuple(memory_span) or (0,) * len(granularity)
         self.velocity_scale = velocity_scale
         self.acceleration_scale = acceleration_scale
         self.derivative_window = derivative_window
@@ -210,10 +215,10 @@ class LocalNetworkController(Controller, LearnedState):
     def _new_joint(self, rng: np.random.Generator) -> _Joint:
         weights = self.network.initial_weights(rng, scale=0.5)
         learners: list[Learner] = []
-        for cells in self.granularity:
+        for cells, span in zip(self.granularity, self.memory_span, strict=True):
             memory = HypercubeBins(low=[-1.0] * N_INPUTS, high=[1.0] * N_INPUTS,
                                    granularity=cells, n_outputs=1, replace=self.replace,
-                                   max_age=self.memory_span)
+                                   max_age=span)
             kind = InlineLearner if self.learning == "inline" else BackgroundLearner
             learners.append(kind(self.network, memory, weights, method=self.method,
                                  evaluations_per_round=self.evaluations_per_round,
