@@ -38,7 +38,7 @@ from handeye_hal.scenario import Event, PluginConfig, Scenario
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 
-__all__ = ["RunResult", "build", "run_scenario"]
+__all__ = ["RunResult", "build", "plant_seed", "run_scenario"]
 
 log = logging.getLogger(__name__)
 
@@ -103,6 +103,13 @@ class Rig:
             log.warning("errors while closing the rig: %s", "; ".join(map(str, errors)))
 
 
+def plant_seed(seed: int) -> int:
+    """The seed :func:`build` gives the plant for a scenario seed (for plants run elsewhere,
+    such as behind a CAN bus, that must reproduce an in-process run)."""
+    plant_seq = np.random.SeedSequence(seed).spawn(3)[0]
+    return int(plant_seq.generate_state(1)[0])
+
+
 def build(scenario: Scenario, *, registry: Registry | None = None,
           run_directory: Path | None = None) -> Rig:
     """Build and activate plant, drivers, devices, controller and task of a scenario.
@@ -111,7 +118,7 @@ def build(scenario: Scenario, *, registry: Registry | None = None,
     plant's, the controller's and the task's streams, so a run is reproducible.
     """
     registry = registry or default_registry
-    plant_seq, controller_seq, task_seq = np.random.SeedSequence(scenario.seed).spawn(3)
+    _, controller_seq, task_seq = np.random.SeedSequence(scenario.seed).spawn(3)
     plant: Plant | None = None
     drivers: list[Driver] = []
     devices = DeviceSet()
@@ -122,7 +129,7 @@ def build(scenario: Scenario, *, registry: Registry | None = None,
             opened.append(plant)
             if not isinstance(plant, Plant):
                 raise ConfigError(f"{scenario.plant.name!r} is not a Plant", path="plant.name")
-            plant.reset(int(plant_seq.generate_state(1)[0]))
+            plant.reset(plant_seed(scenario.seed))
             devices = plant.devices
             for i, event in enumerate(scenario.events):
                 for name in event.changes:

@@ -14,7 +14,9 @@ from handeye_hal.testing import (
 )
 from handeye_hal.testing.fakes import FakeValve
 
-ALL_PLUGINS = [(kind, name) for kind in GROUPS for name in default_registry.plugins(kind)]
+# Drivers need the device they talk to; tests/drivers checks them against a live unit.
+ALL_PLUGINS = [(kind, name) for kind in GROUPS if kind != "drivers"
+               for name in default_registry.plugins(kind)]
 
 
 @pytest.mark.parametrize(("kind", "name"), ALL_PLUGINS, ids=[f"{k}:{n}" for k, n in ALL_PLUGINS])
