@@ -45,6 +45,7 @@ from handeye_controllers.learning.learner import (
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.storage import load_arrays, save_arrays
+from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.errors import ConfigError
@@ -138,14 +139,7 @@ class LocalNetworkController(Controller, LearnedState):
         tracking_rate: float = 4.0,
     ) -> None:
         super().__init__(rig)
-        if rig.n_channels != 2 * rig.n_joints:
-            raise ConfigError(
-                f"needs two valve channels per joint (agonist, antagonist); the rig has "
-                f"{rig.n_joints} joints and {rig.n_channels} channels")
-        high = rig.pressure_range[1]
-        if not 0 < total_pressure <= 2 * high:
-            raise ConfigError(f"must be in (0, {2 * high:.6g}] Pa, got {total_pressure}",
-                              path="total_pressure")
+        self.pairs = PressurePairs.for_rig(rig, total_pressure)
         if hidden < 1:
             raise ConfigError(f"must be >= 1, got {hidden}", path="hidden")
         if not granularity or min(granularity) < 1:
@@ -185,8 +179,6 @@ class LocalNetworkController(Controller, LearnedState):
         self.tracking_rate = tracking_rate
         assert rig.joint_limits is not None
         self._range = np.maximum(np.abs(rig.joint_limits.lower), np.abs(rig.joint_limits.upper))
-        self._p_low = max(rig.pressure_range[0], total_pressure - high)
-        self._p_high = min(high, total_pressure - rig.pressure_range[0])
         self._joints: list[_Joint] = []
         self.reset(np.random.default_rng(0))
 
@@ -196,7 +188,7 @@ class LocalNetworkController(Controller, LearnedState):
                          rate / self.velocity_scale, acc / self.acceleration_scale])
 
     def _pressure(self, scaled: float) -> float:
-        return float(np.clip(0.5 * (scaled + 1) * self.total, self._p_low, self._p_high))
+        return float(np.clip(0.5 * (scaled + 1) * self.total, self.pairs.low, self.pairs.high))
 
     # -- the Controller interface ---------------------------------------------------------
     def reset(self, rng: np.random.Generator) -> None:
@@ -255,8 +247,7 @@ class LocalNetworkController(Controller, LearnedState):
             scaled += self._exploration_noise(t)
             p1 = self._pressure(scaled)
             joint.history[-1][3] = 2 * p1 / self.total - 1
-            p[2 * j] = p1
-            p[2 * j + 1] = float(np.clip(self.total - p1, self._p_low, self._p_high))
+            p[2 * j:2 * j + 2] = self.pairs.split(np.array([p1]))
             if j == 0:
                 self._diagnostics = {
                     "samples": float(len(learner.memory)),

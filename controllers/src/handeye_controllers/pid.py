@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.controller import Controller
 from handeye_hal.errors import ConfigError
 from handeye_hal.types import Command, Observation, Reference, RigDescription
@@ -59,17 +60,10 @@ class PIDPressureController(Controller):
         derivative_filter: float = 0.04,
     ) -> None:
         super().__init__(rig)
-        if rig.n_channels != 2 * rig.n_joints:
-            raise ConfigError(
-                f"needs two valve channels per joint (agonist, antagonist); the rig has "
-                f"{rig.n_joints} joints and {rig.n_channels} channels")
-        low, high = rig.pressure_range
+        self.pairs = PressurePairs.for_rig(rig, total_pressure)
         for name, value in (("kp", kp), ("ki", ki), ("kd", kd)):
             if value < 0:
                 raise ConfigError(f"must be >= 0, got {value}", path=name)
-        if not 0 < total_pressure <= 2 * high:
-            raise ConfigError(f"must be in (0, {2 * high:.6g}] Pa (twice the valves' highest "
-                              f"set-point), got {total_pressure}", path="total_pressure")
         for name, value in (("integral_velocity", integral_velocity),
                             ("integral_limit", integral_limit),
                             ("derivative_filter", derivative_filter)):
@@ -80,10 +74,8 @@ class PIDPressureController(Controller):
         self.integral_velocity = integral_velocity
         self.integral_limit = integral_limit
         self.derivative_filter = derivative_filter
-        # Each tube stays within [low, high]; so |u| is bounded by both the total and range.
-        self._p_low = max(low, total_pressure - high)
-        self._p_high = min(high, total_pressure - low)
-        self._u_max = self._p_high - self._p_low
+        # p1 = (total + u)/2 stays within the pair's range: |u| <= high − low
+        self._u_max = self.pairs.high - self.pairs.low
         self.reset(np.random.default_rng(0))
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -119,11 +111,7 @@ class PIDPressureController(Controller):
         self._saturated = float(np.mean(pushing))
         self._error = error
 
-        half = 0.5 * self.total
-        p = np.empty(2 * q.size)
-        p[0::2] = np.clip(half + 0.5 * u, self._p_low, self._p_high)
-        p[1::2] = np.clip(self.total - p[0::2], self._p_low, self._p_high)
-        return Command(pressures=p)
+        return Command(pressures=self.pairs.split(0.5 * (self.total + u)))
 
     def diagnostics(self) -> dict[str, float]:
         return {"max_abs_error": float(np.max(np.abs(self._error))),
