@@ -93,7 +93,8 @@ def test_watchdog_faults_the_unit_and_reset_brings_it_back(unit):
     for _ in range(8):  # SYNCs without set-points: the master stopped commanding
         valve.step(0.02)
     assert units.state_of(1) == "fault"
-    assert any(code == od.EMCY_CODES["rpdo_timeout"] for _, code, _ in valve.link.emcy)
+    assert wait_until(lambda: any(code == od.EMCY_CODES["rpdo_timeout"]
+                                  for _, code, _ in valve.link.emcy))
     status = v.status()
     assert status.state.value == "fault" and status.faults
     v.reset_faults()
@@ -114,10 +115,13 @@ def test_lost_master_heartbeat_puts_the_unit_in_its_safe_state(unit):
     valve.step(0.02)
     assert units.state_of(1) == "active"
     # the host falls silent: no heartbeat, no SYNC
-    assert wait_until(lambda: units.state_of(1) == "fault", timeout=2.0)
-    assert any(code == od.EMCY_CODES["heartbeat_lost"] for _, code, _ in valve.link.emcy)
-    valve.close()
-    encoder.close()
+    try:
+        assert wait_until(lambda: units.state_of(1) == "fault", timeout=2.0)
+        assert wait_until(lambda: any(code == od.EMCY_CODES["heartbeat_lost"]
+                                      for _, code, _ in valve.link.emcy))
+    finally:
+        valve.close()
+        encoder.close()
 
 
 def test_garbage_and_out_of_range_frames_are_counted_and_survived(unit):
@@ -145,7 +149,8 @@ def test_garbage_and_out_of_range_frames_are_counted_and_survived(unit):
     assert status_word & od.StatusBit.CLAMPED_AGONIST
     assert status_word & od.StatusBit.CLAMPED_ANTAGONIST
     assert status_word & od.StatusBit.MALFORMED_SEEN
-    assert any(code == od.EMCY_CODES["setpoint_clamped"] for _, code, _ in valve.link.emcy)
+    assert wait_until(lambda: any(code == od.EMCY_CODES["setpoint_clamped"]
+                                  for _, code, _ in valve.link.emcy))
     assert v.read_pressures().p[0] <= 600e3
     assert valve.link.nodes[1].sdo[0x2003].raw == units.malformed  # counter over SDO
     v.set_pressures([2.2e5, 2.2e5])
