@@ -25,6 +25,9 @@ class Task(ABC):
     """
 
     requires: frozenset[str] = frozenset()
+    plant: str | None = None
+    """Registered name of the one plant the task works with (it places things in that
+    scene), or None for any rig with the ``requires`` roles."""
 
     def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
         """Start a new run on ``rig``; ``plant`` is None for hardware or remote plants.
@@ -37,7 +40,7 @@ class Task(ABC):
             raise ConfigError(f"{type(self).__name__} needs {', '.join(sorted(missing))} but "
                               f"the rig provides {have}")
         self.rig = rig
-        self.plant = plant
+        self.scene = plant
 
     @abstractmethod
     def reference(self, t: float) -> Reference:

@@ -363,10 +363,15 @@ def check_controller(factory: Callable[..., Controller], params: dict[str, Any] 
 
 
 def check_task(factory: Callable[..., Task], params: dict[str, Any] | None = None) -> Report:
-    """Check a :class:`Task` on a fake 3-joint rig with the roles it requires: references
-    are finite and well shaped."""
+    """Check a :class:`Task` on a fake 3-joint rig with the roles it requires (or on the
+    registered plant it names in ``Task.plant``): references are finite and well shaped."""
     report = Report(f"task {getattr(factory, '__name__', factory)!s}")
-    plant = rig_for(getattr(factory, "requires", frozenset()))
+    plant_name = getattr(factory, "plant", None)
+    if isinstance(plant_name, str):  # a task of one scene: check it on that plant
+        plant_factory = default_registry.load("plants", plant_name)
+        plant = plant_factory(**bind_parameters(plant_factory, {}, path=plant_name))
+    else:
+        plant = rig_for(getattr(factory, "requires", frozenset()))
     try:
         rig = plant.devices.describe(0.02)
         task = factory(**(params or {}))

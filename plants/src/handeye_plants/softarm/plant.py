@@ -11,6 +11,7 @@ import numpy as np
 from handeye_hal.arrays import FloatArray, as_vector
 from handeye_hal.errors import ConfigError, SimulationDivergedError
 from handeye_hal.plant import DeviceSet, Plant
+from handeye_plants.rng_state import rng_from_words, rng_words
 from handeye_plants.softarm.devices import SoftArmEncoders, SoftArmValves
 from handeye_plants.softarm.model import END_STOP_MARGIN, ArmModel
 from handeye_plants.softarm.parameters import (
@@ -203,14 +204,14 @@ class SoftArmPlant(Plant):
         state.update(self._rubber.as_arrays())
         state["valves.p"] = self._p.copy()
         state["valves.p_set"] = self._p_set.copy()
-        state["encoder.rng"] = _rng_words(self._rng)
+        state["encoder.rng"] = rng_words(self._rng)
         return state
 
     def set_state(self, state: Mapping[str, FloatArray]) -> None:
         self._p = np.array(state["valves.p"], dtype=float)
         self._p_set = np.array(state["valves.p_set"], dtype=float)
         self._rubber.restore(dict(state))
-        self._rng = _rng_from_words(state["encoder.rng"])
+        self._rng = rng_from_words(state["encoder.rng"])
         self._model.set_state(dict(state))
 
     def truth(self) -> dict[str, FloatArray]:
@@ -286,22 +287,3 @@ class SoftArmPlant(Plant):
 def _check(ok: bool, key: str, expected: str, got: object) -> None:
     if not ok:
         raise ConfigError(f"{expected}, got {got}", path=key)
-
-
-def _rng_words(rng: np.random.Generator) -> FloatArray:
-    """The generator's PCG64 state as 32-bit words in a float array (exact in float64)."""
-    state = rng.bit_generator.state
-    numbers = [state["state"]["state"], state["state"]["inc"]]
-    words = [(x >> (32 * k)) & 0xFFFFFFFF for x in numbers for k in range(4)]
-    words += [state["has_uint32"], state["uinteger"]]
-    return np.array(words, dtype=float)
-
-
-def _rng_from_words(words: FloatArray) -> np.random.Generator:
-    w = [int(x) for x in words]
-    value = [sum(w[i * 4 + k] << (32 * k) for k in range(4)) for i in range(2)]
-    rng = np.random.default_rng()
-    rng.bit_generator.state = {"bit_generator": "PCG64",
-                               "state": {"state": value[0], "inc": value[1]},
-                               "has_uint32": w[8], "uinteger": w[9]}
-    return rng

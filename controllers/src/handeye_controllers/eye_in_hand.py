@@ -1,0 +1,212 @@
+"""The learning eye-in-hand positioning controller of thesis chapter 4.
+
+A network ``(x, y, A, θ2, θ3) → (Δθ1, Δθ2, Δθ3)`` with 27 hidden units moves the camera
+in the hand over the object: the goal is the object at the image centre with the area
+``A_d`` it has at the grasping distance (``Reference.target = (0, 0, A_d)``). Whenever
+the arm stands still and a new frame has arrived, the blob is measured and the network's
+joint rotation is sent as an interruptible set-point.
+
+Learning samples come from the moves themselves by *input adjustment* (eq. 4.3): a move
+Δθ took the observation ξ[i] to ξ[i+1]; had the object been at
+``ξ[i] − R·(ξ[i+1] − ξd)`` (R: the image rotation of the move, from Δθ1), the same Δθ would
+have reached the goal, so ``(ξ[i] − R(ξ[i+1] − ξd), θ2[i], θ3[i]) → Δθ`` is a sample of the
+ideal controller. Samples of moves that ended close to the goal are "perfect" (quality 0)
+and replace "imperfect" ones (quality 1) in a hypercube of bins; at every reached goal a
+null-sample ``(0, 0, A_d, θ2, θ3) → 0`` is added (when enabled). Learners of different
+granularity can run side by side; the one that fits the newest samples best drives.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+
+from handeye_controllers.learning.learner import (
+    BackgroundLearner,
+    InlineLearner,
+    Learner,
+    best_learner,
+)
+from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
+from handeye_controllers.learning.network import Network
+from handeye_controllers.vision import Blob, find_blob
+from handeye_hal.arrays import FloatArray
+from handeye_hal.controller import Controller
+from handeye_hal.errors import ConfigError
+from handeye_hal.types import (
+    Command,
+    CommandMode,
+    JointCommand,
+    Observation,
+    Reference,
+    RigDescription,
+)
+
+__all__ = ["EyeInHandController", "rotate"]
+
+STEP_SCALE = 0.5
+"""Network outputs are Δθ / STEP_SCALE [rad]."""
+
+
+def rotate(xy: FloatArray, angle: float) -> FloatArray:
+    """Rotate image coordinates (x, y) by ``angle`` [rad]."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([c * xy[0] - s * xy[1], s * xy[0] + c * xy[1]])
+
+
+class EyeInHandController(Controller):
+    """Eye-in-hand positioning (thesis chapter 4).
+
+    Parameters
+    ----------
+    hidden : int
+        Hidden units (27 in the thesis).
+    granularity : tuple of int
+        Bins per input dimension, one learner per entry.
+    null_samples : bool
+        Add ``(0, 0, A_d, θ2, θ3) → 0`` whenever the goal is reached.
+    tolerance : float
+        The goal is reached when |x| and |y| are below this [px] ...
+    area_tolerance : float
+        ... and |A − A_d|/A_d below this [1].
+    perfect : float
+        A move is "perfect" when it ended within this many times the tolerance.
+    evaluations_per_sample : int
+        Training evaluations after each new sample.
+    learning : "inline" or "background"
+    exploration : float
+        Standard deviation of random joint rotations added while few samples exist [rad];
+        fades as exp(−samples/100).
+    max_step : float
+        Largest joint rotation per move [rad].
+    """
+
+    requires = frozenset({"robot", "camera"})
+
+    def __init__(self, rig: RigDescription, *, hidden: int = 27,
+                 granularity: tuple[int, ...] = (6,), null_samples: bool = True,
+                 tolerance: float = 3.0, area_tolerance: float = 0.02, perfect: float = 3.0,
+                 evaluations_per_sample: int = 30,
+                 learning: Literal["inline", "background"] = "inline",
+                 exploration: float = 0.02, max_step: float = 0.2) -> None:
+        super().__init__(rig)
+        if CommandMode.POSITION not in rig.command_modes:
+            raise ConfigError("needs a robot that takes position set-points")
+        if rig.n_joints < 3:
+            raise ConfigError(f"needs three joints (θ1, θ2, θ3), the rig has {rig.n_joints}")
+        if not granularity or min(granularity) < 1:
+            raise ConfigError("expected bin counts >= 1", path="granularity")
+        for key, value in (("tolerance", tolerance), ("area_tolerance", area_tolerance),
+                           ("max_step", max_step), ("hidden", hidden)):
+            if not value > 0:
+                raise ConfigError(f"must be > 0, got {value}", path=key)
+        assert rig.camera is not None
+        self.half_size = np.array([rig.camera.width / 2, rig.camera.height / 2])
+        self.network = Network(5, hidden, 3)
+        self.granularity = tuple(granularity)
+        self.null_samples = null_samples
+        self.tolerance = tolerance
+        self.area_tolerance = area_tolerance
+        self.perfect = perfect
+        self.evaluations = evaluations_per_sample
+        self.learning = learning
+        self.exploration = exploration
+        self.max_step = max_step
+        self._learners: list[Learner] = []
+        self.reset(np.random.default_rng(0))
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        if not self._learners:
+            weights = self.network.initial_weights(rng, scale=0.3)
+            kind = InlineLearner if self.learning == "inline" else BackgroundLearner
+            for cells in self.granularity:
+                memory = HypercubeBins([-1, -1, -1, -1.5, 0.0], [1, 1, 1, 1.5, 3.0], cells,
+                                       n_outputs=3, replace="better")
+                self._learners.append(kind(self.network, memory, weights, method="cg",
+                                           evaluations_per_round=self.evaluations))
+            self._recent = FifoMemory(5, 3, capacity=50)
+        self._pending: tuple[FloatArray, Blob] | None = None  # (θ, ξ) before the last move
+        self._last_sequence = -1
+        self._stopped_at = -math.inf
+        self._moves = 0
+        self._last_blob = Blob(visible=False)
+
+    def _inputs(self, blob: Blob, theta: FloatArray, area_goal: float) -> FloatArray:
+        return np.array([blob.x / self.half_size[0], blob.y / self.half_size[1],
+                         blob.area / area_goal - 1.0, theta[1], theta[2]])
+
+    def _reached(self, blob: Blob, area_goal: float, factor: float = 1.0) -> bool:
+        return (blob.visible and abs(blob.x) < factor * self.tolerance
+                and abs(blob.y) < factor * self.tolerance
+                and abs(blob.area / area_goal - 1) < factor * self.area_tolerance)
+
+    def step(self, observation: Observation, reference: Reference) -> Command:
+        assert observation.joints is not None and observation.frame is not None
+        frame, joints = observation.frame, observation.joints
+        goal = reference.target
+        area_goal = float(goal[2]) if goal is not None and goal.size >= 3 else 10000.0
+        if np.any(np.abs(joints.dq) > 1e-9):
+            self._stopped_at = math.inf
+            return Command()
+        if self._stopped_at == math.inf:
+            self._stopped_at = joints.t
+        # act on the first frame exposed after the arm came to rest
+        if frame.sequence == self._last_sequence or frame.t < self._stopped_at - 1e-9:
+            return Command()
+        self._last_sequence = frame.sequence
+        theta = joints.q
+        blob = find_blob(frame)
+        self._last_blob = blob
+        if self._pending is not None and blob.visible:
+            self._learn(*self._pending, theta, blob, area_goal)
+        self._pending = None
+        if not blob.visible:
+            return Command()
+        if self._reached(blob, area_goal):
+            if self.null_samples:
+                self._add(np.array([0.0, 0.0, 0.0, theta[1], theta[2]]), np.zeros(3), 0.0)
+            return Command()
+        learner = best_learner(self._learners, *self._recent.arrays()) \
+            if len(self._learners) > 1 else self._learners[0]
+        x = self._inputs(blob, theta, area_goal)
+        delta = self.network.forward(learner.weights(), x[None, :])[0] * STEP_SCALE
+        samples = len(learner.memory)
+        if self.exploration:
+            delta = delta + self._rng.normal(0, self.exploration * math.exp(-samples / 100), 3)
+        delta = np.clip(delta, -self.max_step, self.max_step)
+        limits = self.rig.joint_limits
+        assert limits is not None
+        target = np.clip(theta + delta, limits.lower, limits.upper)
+        self._pending = (theta.copy(), blob)
+        self._moves += 1
+        return Command(joints=JointCommand(CommandMode.POSITION, target))
+
+    def _learn(self, theta_before: FloatArray, before: Blob, theta_after: FloatArray,
+               after: Blob, area_goal: float) -> None:
+        """Input adjustment (4.3): the move's sample of the ideal controller."""
+        moved = theta_after - theta_before
+        # ξ[i+1] expressed in image i: the image turned with joint 1 by Δθ1
+        offset = rotate(np.array([after.x, after.y]), -moved[0])
+        adjusted = Blob(visible=True, x=before.x - offset[0], y=before.y - offset[1],
+                        area=before.area - (after.area - area_goal), complete=True)
+        quality = 0.0 if self._reached(after, area_goal, self.perfect) else 1.0
+        self._add(self._inputs(adjusted, theta_before, area_goal), moved / STEP_SCALE,
+                  quality)
+
+    def _add(self, x: FloatArray, y: FloatArray, quality: float) -> None:
+        for learner in self._learners:
+            learner.add(x, y, quality)
+        self._recent.add(x, y)
+
+    def diagnostics(self) -> dict[str, float]:
+        memory = self._learners[0].memory
+        return {"moves": float(self._moves), "samples": float(len(memory)),
+                "blob_x": self._last_blob.x, "blob_y": self._last_blob.y,
+                "blob_area": self._last_blob.area}
+
+    def close(self) -> None:
+        for learner in self._learners:
+            learner.close()

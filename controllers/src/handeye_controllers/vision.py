@@ -1,0 +1,80 @@
+"""The vision pipeline: the white object's centre and area in any camera's frame.
+
+Threshold, then image moments (``cv2.moments``): centre (x, y) in pixels relative to the
+image centre (x right, y down) and area A in pixels (thesis 3.1, C.3.2). A window around
+a predicted position limits the search (and the cost); with no white pixel, or a blob
+touching the border of the image, the object is reported not (fully) visible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from handeye_hal.types import Frame
+
+__all__ = ["Blob", "find_blob"]
+
+
+@dataclass(frozen=True)
+class Blob:
+    """What the camera sees of the object.
+
+    Attributes
+    ----------
+    visible : bool
+        False when no object pixel was found (the other fields are then 0).
+    x, y : float
+        Centre relative to the image centre [px], x to the right, y down.
+    area : float
+        [px]
+    complete : bool
+        False when the blob touches the image (or window) border: centre and area are
+        then biased.
+    """
+
+    visible: bool
+    x: float = 0.0
+    y: float = 0.0
+    area: float = 0.0
+    complete: bool = False
+
+
+NOT_VISIBLE = Blob(visible=False)
+
+
+def find_blob(frame: Frame, *, threshold: int = 128,
+              window: tuple[float, float, int] | None = None) -> Blob:
+    """Find the bright object in ``frame``.
+
+    Parameters
+    ----------
+    threshold : int
+        Grey level separating object from background.
+    window : (x, y, half_size), optional
+        Search only in the square of ``2·half_size`` px around (x, y) [px, relative to
+        the image centre], e.g. around a prediction.
+    """
+    image = frame.image if frame.image.ndim == 2 else cv2.cvtColor(frame.image,
+                                                                   cv2.COLOR_RGB2GRAY)
+    height, width = image.shape
+    left, top = 0, 0
+    if window is not None:
+        cx, cy, half = window
+        left = int(np.clip(round(width / 2 + cx - half), 0, width))
+        top = int(np.clip(round(height / 2 + cy - half), 0, height))
+        right = int(np.clip(round(width / 2 + cx + half), 0, width))
+        bottom = int(np.clip(round(height / 2 + cy + half), 0, height))
+        image = image[top:bottom, left:right]
+    if image.size == 0:
+        return NOT_VISIBLE
+    _, mask = cv2.threshold(image, threshold, 255, cv2.THRESH_BINARY)
+    m = cv2.moments(mask, binaryImage=True)
+    if m["m00"] == 0:
+        return NOT_VISIBLE
+    x = left + m["m10"] / m["m00"] - width / 2
+    y = top + m["m01"] / m["m00"] - height / 2
+    border = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+    return Blob(visible=True, x=float(x), y=float(y), area=float(m["m00"]), complete=not border)

@@ -1,0 +1,233 @@
+"""The OSCAR-6 plant: a kinematic arm with an eye-in-hand camera over a table.
+
+Joints 1-3 are commanded with interruptible position set-points (appendix C.3.1); joint 5
+keeps the camera looking down; 4 and 6 are fixed. Each set-point is reached with a small
+positioning error (figure 3.8: at most about 0.5°, worst on joint 5), drawn per set-point.
+The scene holds one white disc on the table; tasks move it, move the arm to a start, turn
+the camera in the hand or change the object's size.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from handeye_hal.arrays import FloatArray, as_vector
+from handeye_hal.devices import Camera, Robot
+from handeye_hal.errors import ConfigError
+from handeye_hal.plant import DeviceSet, Plant
+from handeye_hal.types import (
+    CameraIntrinsics,
+    CommandMode,
+    Frame,
+    JointCommand,
+    JointLimits,
+    JointState,
+)
+from handeye_plants.oscar import camera as lens
+from handeye_plants.oscar.kinematics import forward_kinematics
+from handeye_plants.oscar.trajectory import INTERRUPT, TrajectoryGenerator
+from handeye_plants.rng_state import rng_from_words, rng_words
+
+__all__ = ["OscarPlant"]
+
+LOWER = np.array([-1.5, -1.5, 1.2])
+UPPER = np.array([1.5, 0.3, 3.4])
+"""Joint limits of θ1-θ3 [rad] (assumed), elbow up: the upper arm raised (θ2 < 0) and the
+forearm folded down (θ3 > π/2)."""
+HOME = np.array([0.0, -0.81, 2.84])
+"""Elbow up, the hand 0.4 m above the table at 0.8 m."""
+FRAME_PERIOD = 0.04
+
+
+class OscarRobot(Robot):
+    """Joints θ1, θ2, θ3 with interruptible position set-points."""
+
+    def __init__(self, plant: OscarPlant) -> None:
+        super().__init__("oscar.robot")
+        self._plant = plant
+        self._limits = JointLimits(LOWER, UPPER, np.full(3, plant.max_velocity))
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return ("j1", "j2", "j3")
+
+    @property
+    def joint_limits(self) -> JointLimits:
+        return self._limits
+
+    @property
+    def command_modes(self) -> frozenset[CommandMode]:
+        return frozenset({CommandMode.POSITION})
+
+    def _read_state(self) -> JointState:
+        p = self._plant
+        return JointState(t=p.time, q=p.trajectory.q.copy(), dq=p.trajectory.dq.copy())
+
+    def _command(self, command: JointCommand) -> None:
+        self._plant.set_target(command.values)
+
+
+class OscarCamera(Camera):
+    """The eye-in-hand camera (see :mod:`handeye_plants.oscar.camera`)."""
+
+    def __init__(self, plant: OscarPlant) -> None:
+        super().__init__("oscar.camera")
+        self._plant = plant
+        k = np.array([[lens.FOCAL, 0, lens.WIDTH / 2], [0, lens.FOCAL, lens.HEIGHT / 2],
+                      [0, 0, 1.0]])
+        self._intrinsics = CameraIntrinsics(width=lens.WIDTH, height=lens.HEIGHT, K=k,
+                                            distortion=np.array([lens.K1, lens.K2]),
+                                            frame_period=FRAME_PERIOD)
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        return self._intrinsics
+
+    def _capture(self) -> Frame:
+        return self._plant.frame()
+
+
+class OscarPlant(Plant):
+    """OSCAR-6 with an eye-in-hand camera.
+
+    Parameters
+    ----------
+    max_velocity : float
+        Largest joint speed of the trajectory generator [rad/s].
+    accel_time : float
+        Constant acceleration/deceleration time [s].
+    positioning_error : float
+        Largest positioning error of joints 1-3 [rad]; joint 5's is twice this.
+    object_radius : float
+        Radius of the white disc [m].
+    tilt, offset, distortion, blur, noise : bool
+        Lens effects (section 3.1.2).
+    """
+
+    adjustable = frozenset({"camera_rotation", "object_radius"})
+
+    def __init__(self, *, max_velocity: float = 1.0, accel_time: float = 0.2,
+                 positioning_error: float = math.radians(0.25), object_radius: float = 0.025,
+                 tilt: bool = True, offset: bool = True, distortion: bool = True,
+                 blur: bool = True, noise: bool = True) -> None:
+        for key, value in (("max_velocity", max_velocity), ("accel_time", accel_time),
+                           ("object_radius", object_radius)):
+            if not value > 0:
+                raise ConfigError(f"must be > 0, got {value}", path=key)
+        if not 0 <= positioning_error < math.radians(5):
+            raise ConfigError(f"must be in [0, 5°), got {positioning_error} rad",
+                              path="positioning_error")
+        self.max_velocity = max_velocity
+        self.accel_time = accel_time
+        self.positioning_error = positioning_error
+        self.initial_radius = object_radius
+        self.effects = lens.LensEffects(tilt=tilt, offset=offset, distortion=distortion,
+                                        blur=blur, noise=noise)
+        self._devices = DeviceSet(robot=OscarRobot(self), camera=OscarCamera(self))
+        self.reset(0)
+
+    # -- the Plant interface ------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self._ticks * INTERRUPT + self._remainder
+
+    @property
+    def devices(self) -> DeviceSet:
+        return self._devices
+
+    def reset(self, seed: int | None = None) -> None:
+        self._rng = np.random.default_rng(seed)
+        self.trajectory = TrajectoryGenerator(HOME, np.full(3, self.max_velocity),
+                                              self.accel_time)
+        self._error = np.zeros(3)
+        self._error5 = 0.0
+        self._ticks, self._remainder = 0, 0.0
+        self.object = np.array([0.8, 0.0])
+        self.object_radius = self.initial_radius
+        self.camera_rotation = 0.0
+        self._frame: Frame | None = None
+
+    def step(self, dt: float) -> None:
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0 s, got {dt}")
+        total = self._remainder + dt
+        ticks = math.floor(total / INTERRUPT + 1e-9)
+        for _ in range(ticks):
+            self.trajectory.tick()
+        self._ticks += ticks
+        self._remainder = total - ticks * INTERRUPT
+
+    def get_state(self) -> dict[str, FloatArray]:
+        g = self.trajectory
+        return {"q": g.q.copy(), "dq": g.dq.copy(), "target": g.target.copy(),
+                "error": np.r_[self._error, self._error5], "object": self.object.copy(),
+                "scene": np.array([self.object_radius, self.camera_rotation]),
+                "time": np.array([self._ticks, self._remainder]),
+                "rng": rng_words(self._rng)}
+
+    def set_state(self, state: Mapping[str, FloatArray]) -> None:
+        g = self.trajectory
+        g.q, g.dq, g.target = (np.array(state[k], dtype=float) for k in ("q", "dq", "target"))
+        self._error, self._error5 = np.array(state["error"][:3]), float(state["error"][3])
+        self.object = np.array(state["object"], dtype=float)
+        self.object_radius, self.camera_rotation = (float(x) for x in state["scene"])
+        self._ticks, self._remainder = int(state["time"][0]), float(state["time"][1])
+        self._rng = rng_from_words(state["rng"])
+        self._frame = None
+
+    def truth(self) -> dict[str, FloatArray]:
+        return {"q": self.trajectory.q.copy(), "tool_position": self.tool_pose()[:3, 3],
+                "object_position": np.r_[self.object, 0.0]}
+
+    def adjust(self, name: str, value: float) -> None:
+        if name == "camera_rotation":
+            self.camera_rotation = float(value)
+        elif name == "object_radius":
+            if not value > 0:
+                raise ConfigError(f"object_radius must be > 0 m, got {value}")
+            self.object_radius = float(value)
+        else:
+            super().adjust(name, value)
+        self._frame = None
+
+    # -- what tasks and devices use ---------------------------------------------------------
+    def set_target(self, target: FloatArray) -> None:
+        """A new set-point for θ1-θ3 (reached with a fresh positioning error)."""
+        e = self.positioning_error
+        self._error = self._rng.uniform(-e, e, 3)
+        self._error5 = float(self._rng.uniform(-2 * e, 2 * e))
+        self.trajectory.set_target(np.clip(target + self._error, LOWER, UPPER))
+
+    def place_object(self, x: float, y: float) -> None:
+        """Put the disc's centre at (x, y) on the table [m]."""
+        self.object = np.array([x, y], dtype=float)
+        self._frame = None
+
+    def place_robot(self, q: FloatArray) -> None:
+        """Move the arm to ``q`` (θ1-θ3) at once, at rest (a new start)."""
+        q = np.clip(as_vector(q, 3, "q"), LOWER, UPPER)
+        self.trajectory = TrajectoryGenerator(q, np.full(3, self.max_velocity),
+                                              self.accel_time)
+        self._frame = None
+
+    def tool_pose(self) -> FloatArray:
+        """``T_base_tool`` (4, 4) of the actual joints, joint 5's error included."""
+        q1, q2, q3 = self.trajectory.q
+        return forward_kinematics(np.array([q1, q2, q3, 0.0,
+                                            math.pi - q2 - q3 + self._error5, 0.0]))
+
+    def frame(self) -> Frame:
+        """The newest camera frame (rendered once per 40 ms frame period)."""
+        sequence = math.floor(self.time / FRAME_PERIOD + 1e-9)
+        if self._frame is None or self._frame.sequence != sequence:
+            pose = self.tool_pose()
+            c, s = math.cos(self.camera_rotation), math.sin(self.camera_rotation)
+            in_hand = np.eye(4)
+            in_hand[:2, :2] = [[c, -s], [s, c]]
+            image = lens.render(pose @ in_hand, self.object, self.object_radius, self.effects,
+                                self._rng)
+            self._frame = Frame(t=sequence * FRAME_PERIOD, image=image, sequence=sequence)
+        return self._frame

@@ -1,0 +1,165 @@
+"""The positioning task of thesis section 4.3.1: goals at random places, from random starts.
+
+For each goal the disc is put at a random place on the table in the reach space and the
+arm at a random start from which the camera sees it. The controller then makes moves;
+after each move, when the arm has come to rest, the task records the positioning error:
+the distance between the hand and the grasp position straight above the object at
+``grasp_height``. After ``steps`` moves (or ``timeout`` seconds) the next goal begins.
+
+The goal handed to the controller is ``Reference.target = (0, 0, A_d)``: the object at the
+image centre with the area A_d it has from the grasp position, measured once at reset by
+rendering the scene from there (so the lens effects are included).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from handeye_hal.arrays import FloatArray
+from handeye_hal.errors import ConfigError
+from handeye_hal.plant import Plant
+from handeye_hal.plotting import time_plot, xy_plot
+from handeye_hal.task import Task
+from handeye_hal.types import Command, Observation, Reference, RigDescription
+from handeye_plants.oscar.kinematics import inverse_kinematics
+from handeye_plants.oscar.plant import OscarPlant
+
+__all__ = ["PositioningTask"]
+
+
+class PositioningTask(Task):
+    """Random goals for the eye-in-hand camera (OSCAR plant only).
+
+    Parameters
+    ----------
+    goals : int
+        Number of goals; the task ends after the last.
+    steps : int
+        Moves per goal.
+    grasp_height : float
+        Height of the hand above the object at the goal [m].
+    reach : tuple of float
+        (nearest, farthest) horizontal distance of goals from the base axis [m].
+    sweep : float
+        Largest angle of goals from the x axis [rad].
+    start_offset : float
+        Largest horizontal distance of a start above the object [m].
+    start_heights : tuple of float
+        (lowest, highest) start height above the table [m].
+    timeout : float
+        Longest time for one goal [s].
+    last : int
+        Goals at the end the metrics average over.
+    """
+
+    requires = frozenset({"robot", "camera"})
+    plant = "oscar"
+
+    def __init__(self, *, goals: int = 800, steps: int = 3, grasp_height: float = 0.30,
+                 reach: tuple[float, float] = (0.65, 0.9), sweep: float = 0.6,
+                 start_offset: float = 0.08, start_heights: tuple[float, float] = (0.35, 0.5),
+                 timeout: float = 10.0, last: int = 100) -> None:
+        if goals < 1 or steps < 1 or last < 1:
+            raise ConfigError("goals, steps and last must be >= 1")
+        if not 0 < reach[0] < reach[1]:
+            raise ConfigError(f"expected 0 < nearest < farthest, got {reach}", path="reach")
+        self.goals, self.steps, self.grasp_height = goals, steps, grasp_height
+        self.reach, self.sweep = reach, sweep
+        self.start_offset, self.start_heights = start_offset, start_heights
+        self.timeout, self.last = timeout, last
+
+    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
+        super().reset(rig, rng, plant)
+        if not isinstance(plant, OscarPlant):
+            raise ConfigError("oscar-positioning places objects in an OSCAR scene; use "
+                              "plant 'oscar'")
+        self._plant = plant
+        self._rng = rng
+        self.area = self._goal_area()
+        self.errors = np.full((self.goals, self.steps), np.nan)
+        self._goal = -1
+        self._next_goal(0.0)
+
+    def _goal_area(self) -> float:
+        """A_d: the object's area in pixels seen from the grasp position."""
+        plant = self._plant
+        saved = plant.get_state()
+        plant.place_object(0.8, 0.0)
+        plant.place_robot(inverse_kinematics([0.8, 0.0, self.grasp_height]))
+        area = float(np.count_nonzero(plant.frame().image > 128))
+        plant.set_state(saved)
+        return area
+
+    def _next_goal(self, t: float) -> None:
+        self._goal += 1
+        if self._goal >= self.goals:
+            return
+        rng = self._rng
+        rho = rng.uniform(*self.reach)
+        phi = rng.uniform(-self.sweep, self.sweep)
+        target = np.array([rho * math.cos(phi), rho * math.sin(phi)])
+        self._plant.place_object(*target)
+        offset = rng.uniform(-self.start_offset, self.start_offset, 2)
+        height = rng.uniform(*self.start_heights)
+        self._plant.place_robot(inverse_kinematics([*(target + offset), height]))
+        self._target = np.array([*target, self.grasp_height])
+        self._step = 0
+        self._moving = False
+        self._goal_start = t
+
+    def reference(self, t: float) -> Reference:
+        return Reference(t=t, target=np.array([0.0, 0.0, self.area]))
+
+    def update(self, observation: Observation, reference: Reference, command: Command,
+               truth: Mapping[str, FloatArray]) -> None:
+        if self._goal >= self.goals or observation.joints is None:
+            return
+        at_rest = not np.any(np.abs(observation.joints.dq) > 1e-9)
+        if self._moving and at_rest:  # a move has ended
+            error = float(np.linalg.norm(truth["tool_position"] - self._target))
+            self.errors[self._goal, self._step] = error
+            self._step += 1
+        self._moving = (not at_rest) or command.joints is not None
+        if self._step >= self.steps or observation.t - self._goal_start > self.timeout:
+            self._next_goal(observation.t)
+
+    @property
+    def finished(self) -> bool:
+        return self._goal >= self.goals
+
+    def signals(self) -> dict[str, float]:
+        return {"goal": float(self._goal), "step": float(self._step)}
+
+    def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
+        done = self.errors[: max(self._goal, 0)]
+        tail = done[-self.last:]
+        out = {f"error_step{k + 1}_m": float(np.nanmean(tail[:, k])) if tail.size and
+               np.any(np.isfinite(tail[:, k])) else math.nan for k in range(self.steps)}
+        out["goals_done"] = float(len(done))
+        out["goal_area_px"] = self.area
+        return out
+
+    def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
+        done = self.errors[: max(self._goal, 0)]
+        if len(done) < 2:
+            return []
+        goals = np.arange(len(done), dtype=float)
+        written = [time_plot(directory / "positioning_errors.png", goals,
+                             [("error [mm]", [(f"after step {k + 1}", 1e3 * done[:, k])
+                                              for k in range(self.steps)])],
+                             title="positioning error against goal number (cf. fig. 4.7)",
+                             xlabel="goal")]
+        if "ctrl.blob_x" in log:
+            last_goal = log["task.goal"] == log["task.goal"][-1] - 1
+            if np.any(last_goal):
+                written.append(xy_plot(directory / "camera_view.png",
+                                       [("object in the image", log["ctrl.blob_x"][last_goal],
+                                         log["ctrl.blob_y"][last_goal])],
+                                       title="the object approaching the image centre "
+                                             "(cf. fig. 4.11)", xlabel="x [px]",
+                                       ylabel="y [px]", equal=True))
+        return written

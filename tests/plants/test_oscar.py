@@ -1,0 +1,151 @@
+"""OSCAR-6: kinematics, camera model, vision pipeline, trajectory generator, the task."""
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from handeye_controllers.vision import find_blob
+from handeye_hal.runner import run_scenario
+from handeye_hal.scenario import load_scenario
+from handeye_hal.types import Frame
+from handeye_plants.oscar import OscarPlant, forward_kinematics, inverse_kinematics, tool_pose
+from handeye_plants.oscar import camera as lens
+from handeye_plants.oscar.trajectory import INTERRUPT, TrajectoryGenerator
+
+from ..conftest import SCENARIOS
+
+B = [0.46, 0.0, 0.0, 0.50, 0.0, 0.21]
+E = [0.0, 0.51, 0.0, 0.0, 0.0, 0.0]
+ALPHA = np.radians([-90, 0, 90, -90, 90, 0])
+
+
+def elementary(theta, b, e, alpha):
+    """Rz(θ)·Tz(b)·Tx(e)·Rx(α) built from its four factors (independent of the plant's)."""
+    def rz(a):
+        m = np.eye(4)
+        m[:2, :2] = [[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]
+        return m
+
+    def rx(a):
+        m = np.eye(4)
+        m[1:3, 1:3] = [[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]
+        return m
+
+    tz, tx = np.eye(4), np.eye(4)
+    tz[2, 3], tx[0, 3] = b, e
+    return rz(theta) @ tz @ tx @ rx(alpha)
+
+
+def test_forward_kinematics_at_known_poses_and_against_dh_products():
+    np.testing.assert_allclose(forward_kinematics(np.zeros(6))[:3, 3], [0.51, 0, 1.17],
+                               atol=1e-12)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        q = rng.uniform(-math.pi, math.pi, 6)
+        expected = np.eye(4)
+        for i in range(6):
+            expected = expected @ elementary(q[i], B[i], E[i], ALPHA[i])
+        np.testing.assert_allclose(forward_kinematics(q), expected, atol=1e-12)
+    # joint 1 turns the arm about the vertical axis
+    turned = forward_kinematics(np.array([math.pi / 2, 0, 0, 0, 0, 0]))[:3, 3]
+    np.testing.assert_allclose(turned, [0, 0.51, 1.17], atol=1e-12)
+
+
+def test_joint_5_keeps_the_camera_looking_down_and_ik_round_trips():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        target = np.array([rng.uniform(0.6, 0.95), rng.uniform(-0.3, 0.3),
+                           rng.uniform(0.25, 0.55)])
+        q = inverse_kinematics(target)
+        pose = tool_pose(q)
+        np.testing.assert_allclose(pose[:3, 3], target, atol=1e-6)
+        np.testing.assert_allclose(pose[:3, 2], [0, 0, -1], atol=1e-9)
+        assert q[1] < 0 and q[2] > math.pi / 2  # elbow up
+    with pytest.raises(ValueError, match="out of reach"):
+        inverse_kinematics([3.0, 0.0, 0.3])
+
+
+def test_projection_of_known_points_and_distortion():
+    plain = lens.LensEffects(tilt=False, offset=False, distortion=False, blur=False,
+                             noise=False)
+    pixels = lens.project(np.array([[0.0, 0.0, 1.0], [0.1, -0.05, 0.5]]), plain)
+    np.testing.assert_allclose(pixels, [[256, 240], [256 + 140, 240 - 70]], atol=1e-9)
+    shifted = lens.project(np.array([[0.0, 0.0, 1.0]]),
+                           lens.LensEffects(tilt=False, distortion=False, blur=False,
+                                            noise=False))
+    np.testing.assert_allclose(shifted, [[256 + 46, 240 + 30]])
+    # distortion: r_d = r (1 + k1 r² + k2 r⁴); inverting it recovers the ideal radius
+    point = np.array([[0.12, 0.09, 0.5]])
+    ideal = lens.project(point, plain)[0] - [256, 240]
+    distorted = lens.project(point, lens.LensEffects(tilt=False, offset=False, blur=False,
+                                                     noise=False))[0] - [256, 240]
+    r_d = np.linalg.norm(distorted)
+    r = r_d
+    for _ in range(50):  # fixed-point inversion
+        r = r_d / (1 + lens.K1 * r**2 + lens.K2 * r**4)
+    assert r == pytest.approx(np.linalg.norm(ideal), abs=1e-6)
+    assert r_d > np.linalg.norm(ideal)  # k1 > 0 pushes points outwards
+
+
+def synthetic(centre, radius):
+    image = np.zeros((480, 512), np.uint8)
+    cv2.circle(image, (round(256 + centre[0]), round(240 + centre[1])), radius, 255,
+               -1)
+    return Frame(t=0.0, image=image, sequence=0)
+
+
+def test_blob_features_are_exact_on_synthetic_images():
+    blob = find_blob(synthetic((40, -25), 30))
+    assert blob.visible and blob.complete
+    assert blob.x == pytest.approx(40, abs=0.01) and blob.y == pytest.approx(-25, abs=0.01)
+    assert blob.area == pytest.approx(math.pi * 30**2, rel=0.02)
+    windowed = find_blob(synthetic((40, -25), 30), window=(35, -20, 60))
+    assert (windowed.x, windowed.y, windowed.area) == pytest.approx(
+        (blob.x, blob.y, blob.area))
+    assert not find_blob(Frame(t=0, image=np.zeros((480, 512), np.uint8), sequence=0)).visible
+    assert not find_blob(synthetic((250, 0), 30)).complete  # cut by the image border
+    assert not find_blob(synthetic((40, -25), 30), window=(-200, 200, 20)).visible
+
+
+def test_the_camera_sees_the_object_at_the_centre_from_straight_above():
+    plant = OscarPlant(tilt=False, offset=False, distortion=False, blur=False, noise=False,
+                       positioning_error=0.0)
+    plant.place_object(0.8, 0.1)
+    plant.place_robot(inverse_kinematics([0.8, 0.1, 0.3]))
+    blob = find_blob(plant.frame())
+    assert abs(blob.x) < 0.5 and abs(blob.y) < 0.5
+    # within the anti-aliased edge (half a pixel of the 58 px radius)
+    assert blob.area == pytest.approx(math.pi * 0.025**2 * lens.FOCAL**2 / 0.3**2, rel=0.03)
+    plant.close()
+
+
+def test_set_points_interrupt_the_motion_and_limits_hold():
+    generator = TrajectoryGenerator(np.zeros(1), np.array([1.0]), accel_time=0.2)
+    generator.set_target(np.array([1.0]))
+    speeds = []
+    for _ in range(20):
+        generator.tick()
+        speeds.append(generator.dq[0])
+    assert generator.dq[0] > 0.5
+    generator.set_target(np.array([-0.5]))  # interrupt: turn back at once
+    for _ in range(400):
+        previous = generator.dq[0]
+        generator.tick()
+        speeds.append(generator.dq[0])
+        # a = 5 rad/s²; arriving snaps the last step (at most twice that)
+        assert abs(generator.dq[0] - previous) <= 2 * 5.0 * INTERRUPT + 1e-12
+    assert generator.settled and generator.q[0] == -0.5
+    assert max(abs(v) for v in speeds) <= 1.0
+
+
+def test_positioning_task_runs_and_records_every_step(tmp_path):
+    scenario = load_scenario(SCENARIOS / "oscar-positioning.toml",
+                             ["task.goals=12", "task.last=10"])
+    result = run_scenario(scenario, tmp_path / "run", progress=False)
+    m = result.metrics
+    assert result.status == "completed" and m["goals_done"] == 12
+    for k in (1, 2, 3):
+        assert 0 < m[f"error_step{k}_m"] < 1.0
+    assert (tmp_path / "run" / "plots" / "positioning_errors.png").exists()
