@@ -13,8 +13,10 @@ import pytest
 from handeye_drivers.can import objects as od
 from handeye_drivers.can.busload import bus_load, frame_bits
 from handeye_drivers.can.host import CanEncoderDriver, CanValveDriver
+from handeye_drivers.can.unit import ServoValveUnits
 from handeye_hal.errors import DeviceInitializationError, DeviceTimeoutError, SafetyLimitError
 from handeye_hal.testing import check_driver
+from handeye_plants.softarm import SoftArmPlant
 
 
 def drivers(channel, **options):
@@ -167,3 +169,33 @@ def test_bus_load_figures():
     assert load["bits_per_second"] == pytest.approx((55 + 5 * 325) / 0.02 + 6 * 65 / 0.1)
     assert load["load"] == pytest.approx(0.0879)
     assert bus_load(nodes=5, period=0.001, heartbeat_time=0.1, bitrate=125_000)["load"] > 1
+
+
+def test_real_time_mode_keeps_its_own_clock():
+    plant = SoftArmPlant(joints=1)
+    bus = can.Bus(interface="virtual", channel="realtime")
+    units = ServoValveUnits(plant, bus, lockstep=False, period=0.01)
+    units.start()
+    valve, encoder = None, None
+    try:
+        valve, encoder = drivers("realtime", lockstep=False, period=0.01,
+                                 watchdog_periods=50)
+        assert not valve.lockstep
+        v, robot = valve.devices.valves, encoder.devices.robot
+        v.activate()
+        robot.activate()
+        start = plant.time
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline and robot.read_state().q[0] <= 0.05:
+            v.set_pressures([3.0e5, 1.4e5])  # the host commands at its own pace
+            time.sleep(0.02)
+        assert robot.read_state().q[0] > 0.05  # the agonist turned the joint...
+        assert plant.time - start > 0.1  # ...while the plant ran on the unit's clock
+        assert units.syncs > 10  # the host's periodic SYNC reached the units
+    finally:
+        for driver in (valve, encoder):
+            if driver is not None:
+                driver.close()
+        units.close()
+        bus.shutdown()
+        plant.close()

@@ -48,6 +48,9 @@ __all__ = ["EyeInHandController", "rotate"]
 
 STEP_SCALE = 0.5
 """Network outputs are Δθ / STEP_SCALE [rad]."""
+SAME_MOVE = 0.02
+"""A move counts as the one commanded when every joint ended within this of its
+set-point [rad] (positioning errors are a fraction of it)."""
 
 
 def rotate(xy: FloatArray, angle: float) -> FloatArray:
@@ -78,7 +81,9 @@ class EyeInHandController(Controller):
     learning : "inline" or "background"
     exploration : float
         Standard deviation of random joint rotations added while few samples exist [rad];
-        fades as exp(−samples/100).
+        fades as exp(−samples/exploration_samples).
+    exploration_samples : float
+        Samples over which exploration fades [1].
     max_step : float
         Largest joint rotation per move [rad].
     """
@@ -87,10 +92,11 @@ class EyeInHandController(Controller):
 
     def __init__(self, rig: RigDescription, *, hidden: int = 27,
                  granularity: tuple[int, ...] = (6,), null_samples: bool = True,
-                 tolerance: float = 3.0, area_tolerance: float = 0.02, perfect: float = 3.0,
+                 tolerance: float = 8.0, area_tolerance: float = 0.05, perfect: float = 2.0,
                  evaluations_per_sample: int = 30,
                  learning: Literal["inline", "background"] = "inline",
-                 exploration: float = 0.02, max_step: float = 0.2) -> None:
+                 exploration: float = 0.06, exploration_samples: float = 400.0,
+                 max_step: float = 0.2) -> None:
         super().__init__(rig)
         if CommandMode.POSITION not in rig.command_modes:
             raise ConfigError("needs a robot that takes position set-points")
@@ -113,6 +119,7 @@ class EyeInHandController(Controller):
         self.evaluations = evaluations_per_sample
         self.learning = learning
         self.exploration = exploration
+        self.exploration_samples = exploration_samples
         self.max_step = max_step
         self._learners: list[Learner] = []
         self.reset(np.random.default_rng(0))
@@ -128,7 +135,8 @@ class EyeInHandController(Controller):
                 self._learners.append(kind(self.network, memory, weights, method="cg",
                                            evaluations_per_round=self.evaluations))
             self._recent = FifoMemory(5, 3, capacity=50)
-        self._pending: tuple[FloatArray, Blob] | None = None  # (θ, ξ) before the last move
+        # (θ, ξ) before the last move, and its set-point
+        self._pending: tuple[FloatArray, Blob, FloatArray] | None = None
         self._last_sequence = -1
         self._stopped_at = -math.inf
         self._moves = 0
@@ -161,7 +169,11 @@ class EyeInHandController(Controller):
         blob = find_blob(frame)
         self._last_blob = blob
         if self._pending is not None and blob.visible:
-            self._learn(*self._pending, theta, blob, area_goal)
+            before, seen, target = self._pending
+            # Ended where it was sent (within the robot's positioning error)? Otherwise the
+            # arm was moved by something else (a new start) and the move teaches nothing.
+            if np.all(np.abs(theta - target) < SAME_MOVE):
+                self._learn(before, seen, theta, blob, area_goal)
         self._pending = None
         if not blob.visible:
             return Command()
@@ -175,12 +187,13 @@ class EyeInHandController(Controller):
         delta = self.network.forward(learner.weights(), x[None, :])[0] * STEP_SCALE
         samples = len(learner.memory)
         if self.exploration:
-            delta = delta + self._rng.normal(0, self.exploration * math.exp(-samples / 100), 3)
+            fade = math.exp(-samples / self.exploration_samples)
+            delta = delta + self._rng.normal(0, self.exploration * fade, 3)
         delta = np.clip(delta, -self.max_step, self.max_step)
         limits = self.rig.joint_limits
         assert limits is not None
         target = np.clip(theta + delta, limits.lower, limits.upper)
-        self._pending = (theta.copy(), blob)
+        self._pending = (theta.copy(), blob, target)
         self._moves += 1
         return Command(joints=JointCommand(CommandMode.POSITION, target))
 
