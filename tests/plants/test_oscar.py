@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from handeye_controllers.vision import find_blob
-from handeye_hal.runner import run_scenario
+from handeye_hal.errors import ConfigError
+from handeye_hal.runner import build, run_scenario
 from handeye_hal.scenario import load_scenario
 from handeye_hal.types import Frame
 from handeye_plants.oscar import OscarPlant, forward_kinematics, inverse_kinematics, tool_pose
@@ -149,3 +150,29 @@ def test_positioning_task_runs_and_records_every_step(tmp_path):
     for k in (1, 2, 3):
         assert 0 < m[f"error_step{k}_m"] < 1.0
     assert (tmp_path / "run" / "plots" / "positioning_errors.png").exists()
+
+
+def test_camera_rotation_is_applied_and_recovery_is_measured(tmp_path):
+    scenario = load_scenario(SCENARIOS / "oscar-camera-rotation.toml",
+                             ["task.goals=8", "task.rotate_after=4", "task.last=4"])
+    result = run_scenario(scenario, tmp_path / "run", progress=False)
+    assert "goals_to_recover_fine" in result.metrics
+    bad = load_scenario(SCENARIOS / "oscar-camera-rotation.toml",
+                        ["task.goals=8", "task.rotate_after=9"])
+    with pytest.raises(ConfigError, match=r"task\.rotate_after"):
+        build(bad)
+
+
+def test_a_rotated_camera_turns_the_image():
+    plant = OscarPlant(tilt=False, offset=False, distortion=False, blur=False, noise=False,
+                       positioning_error=0.0)
+    plant.place_object(0.85, 0.0)
+    plant.place_robot(inverse_kinematics([0.8, 0.0, 0.3]))
+    before = find_blob(plant.frame())
+    plant.adjust("camera_rotation", math.radians(45))
+    after = find_blob(plant.frame())
+    angle = math.atan2(after.y, after.x) - math.atan2(before.y, before.x)
+    assert math.degrees(angle) % 360 == pytest.approx(315, abs=0.5)  # turned by 45°
+    assert math.hypot(after.x, after.y) == pytest.approx(math.hypot(before.x, before.y),
+                                                         abs=0.5)
+    plant.close()

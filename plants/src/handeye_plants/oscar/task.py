@@ -54,6 +54,15 @@ class PositioningTask(Task):
         Longest time for one goal [s].
     last : int
         Goals at the end the metrics average over.
+    rotate_after : int
+        Turn the camera in the hand by ``rotation`` after this many goals (0: never), as in
+        thesis figure 4.9; the metric ``goals_to_recover_<label>`` counts the goals until
+        the error after one move is back (mean of 10 goals at most 1.5× the mean of the
+        50 goals before the turn).
+    rotation : float
+        [rad]
+    label : str
+        Suffix of the recovery metric (e.g. "fine" or "coarse").
     """
 
     requires = frozenset({"robot", "camera"})
@@ -62,7 +71,8 @@ class PositioningTask(Task):
     def __init__(self, *, goals: int = 800, steps: int = 3, grasp_height: float = 0.30,
                  reach: tuple[float, float] = (0.65, 0.9), sweep: float = 0.6,
                  start_offset: float = 0.08, start_heights: tuple[float, float] = (0.35, 0.5),
-                 timeout: float = 10.0, last: int = 100) -> None:
+                 timeout: float = 10.0, last: int = 100, rotate_after: int = 0,
+                 rotation: float = math.radians(45.0), label: str = "run") -> None:
         if goals < 1 or steps < 1 or last < 1:
             raise ConfigError("goals, steps and last must be >= 1")
         if not 0 < reach[0] < reach[1]:
@@ -71,6 +81,9 @@ class PositioningTask(Task):
         self.reach, self.sweep = reach, sweep
         self.start_offset, self.start_heights = start_offset, start_heights
         self.timeout, self.last = timeout, last
+        if rotate_after < 0 or (rotate_after and rotate_after >= goals):
+            raise ConfigError(f"must be in [0, goals), got {rotate_after}", path="rotate_after")
+        self.rotate_after, self.rotation, self.label = rotate_after, rotation, label
 
     def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
         super().reset(rig, rng, plant)
@@ -98,6 +111,8 @@ class PositioningTask(Task):
         self._goal += 1
         if self._goal >= self.goals:
             return
+        if self.rotate_after and self._goal == self.rotate_after:
+            self._plant.adjust("camera_rotation", self.rotation)
         rng = self._rng
         rho = rng.uniform(*self.reach)
         phi = rng.uniform(-self.sweep, self.sweep)
@@ -141,7 +156,22 @@ class PositioningTask(Task):
                np.any(np.isfinite(tail[:, k])) else math.nan for k in range(self.steps)}
         out["goals_done"] = float(len(done))
         out["goal_area_px"] = self.area
+        if self.rotate_after:
+            out[f"goals_to_recover_{self.label}"] = self._recovery(done[:, 0])
         return out
+
+    def _recovery(self, first: FloatArray) -> float:
+        """Goals after the camera turned until the one-move error is back (see above)."""
+        k = self.rotate_after
+        before = first[max(0, k - 50):k]
+        if before.size == 0 or len(first) <= k:
+            return math.nan
+        threshold = 1.5 * float(np.nanmean(before))
+        after = first[k:]
+        for i in range(len(after) - 9):
+            if np.nanmean(after[i:i + 10]) <= threshold:
+                return float(i)
+        return math.nan
 
     def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
         done = self.errors[: max(self._goal, 0)]
