@@ -176,3 +176,29 @@ def test_a_rotated_camera_turns_the_image():
     assert math.hypot(after.x, after.y) == pytest.approx(math.hypot(before.x, before.y),
                                                          abs=0.5)
     plant.close()
+
+
+def test_icann_2d_trials_complete(tmp_path):
+    result = run_scenario(load_scenario(SCENARIOS / "oscar-2d.toml"), tmp_path / "run",
+                          progress=False)
+    m = result.metrics
+    assert result.status == "completed"
+    for key in ("cycles_to_first_reach", "moves_second_trial",
+                "cycles_to_reach_after_rotation", "moves_after_rotation"):
+        assert 0 < m[key] < 60, (key, m[key])
+    assert m["moves_second_trial"] <= m["cycles_to_first_reach"]  # it has learned
+
+
+def test_constant_altitude_robot_keeps_the_hand_height():
+    plant = OscarPlant(altitude=0.35, positioning_error=0.0)
+    robot = plant.devices.robot
+    with robot:
+        assert robot.joint_names == ("j1", "j3")
+        from handeye_hal.types import CommandMode, JointCommand
+
+        for q in ([0.1, 2.7], [-0.2, 3.0]):
+            robot.command(JointCommand(CommandMode.POSITION, np.array(q)))
+            for _ in range(150):
+                plant.step(0.04)
+            assert plant.tool_pose()[2, 3] == pytest.approx(0.35, abs=1e-6)
+    plant.close()

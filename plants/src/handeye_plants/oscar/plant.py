@@ -27,7 +27,7 @@ from handeye_hal.types import (
     JointState,
 )
 from handeye_plants.oscar import camera as lens
-from handeye_plants.oscar.kinematics import forward_kinematics
+from handeye_plants.oscar.kinematics import forward_kinematics, tool_pose
 from handeye_plants.oscar.trajectory import INTERRUPT, TrajectoryGenerator
 from handeye_plants.rng_state import rng_from_words, rng_words
 
@@ -43,16 +43,22 @@ FRAME_PERIOD = 0.04
 
 
 class OscarRobot(Robot):
-    """Joints θ1, θ2, θ3 with interruptible position set-points."""
+    """Joints θ1, θ2, θ3 with interruptible position set-points.
+
+    With the plant's ``altitude`` set (the ICANN-91 set-up), only θ1 and θ3 are exposed and
+    the plant chooses θ2 so that the hand stays at that height.
+    """
 
     def __init__(self, plant: OscarPlant) -> None:
         super().__init__("oscar.robot")
         self._plant = plant
-        self._limits = JointLimits(LOWER, UPPER, np.full(3, plant.max_velocity))
+        self._index = [0, 2] if plant.altitude else [0, 1, 2]
+        self._limits = JointLimits(LOWER[self._index], UPPER[self._index],
+                                   np.full(len(self._index), plant.max_velocity))
 
     @property
     def joint_names(self) -> tuple[str, ...]:
-        return ("j1", "j2", "j3")
+        return tuple(("j1", "j2", "j3")[i] for i in self._index)
 
     @property
     def joint_limits(self) -> JointLimits:
@@ -64,10 +70,14 @@ class OscarRobot(Robot):
 
     def _read_state(self) -> JointState:
         p = self._plant
-        return JointState(t=p.time, q=p.trajectory.q.copy(), dq=p.trajectory.dq.copy())
+        return JointState(t=p.time, q=p.trajectory.q[self._index],
+                          dq=p.trajectory.dq[self._index])
 
     def _command(self, command: JointCommand) -> None:
-        self._plant.set_target(command.values)
+        values = command.values
+        if self._plant.altitude:
+            values = np.array([values[0], self._plant.shoulder_for(values[1]), values[1]])
+        self._plant.set_target(values)
 
 
 class OscarCamera(Camera):
@@ -105,6 +115,9 @@ class OscarPlant(Plant):
         Radius of the white disc [m].
     tilt, offset, distortion, blur, noise : bool
         Lens effects (section 3.1.2).
+    altitude : float
+        0 for the 3-D arm; a height [m] for the ICANN-91 set-up: the robot exposes θ1 and
+        θ3 only, and θ2 keeps the hand at this height.
     """
 
     adjustable = frozenset({"camera_rotation", "object_radius"})
@@ -112,7 +125,7 @@ class OscarPlant(Plant):
     def __init__(self, *, max_velocity: float = 1.0, accel_time: float = 0.2,
                  positioning_error: float = math.radians(0.25), object_radius: float = 0.025,
                  tilt: bool = True, offset: bool = True, distortion: bool = True,
-                 blur: bool = True, noise: bool = True) -> None:
+                 blur: bool = True, noise: bool = True, altitude: float = 0.0) -> None:
         for key, value in (("max_velocity", max_velocity), ("accel_time", accel_time),
                            ("object_radius", object_radius)):
             if not value > 0:
@@ -120,6 +133,10 @@ class OscarPlant(Plant):
         if not 0 <= positioning_error < math.radians(5):
             raise ConfigError(f"must be in [0, 5°), got {positioning_error} rad",
                               path="positioning_error")
+        if altitude < 0 or altitude > 0.8:
+            raise ConfigError(f"must be 0 (3-D) or a height up to 0.8 m, got {altitude}",
+                              path="altitude")
+        self.altitude = altitude
         self.max_velocity = max_velocity
         self.accel_time = accel_time
         self.positioning_error = positioning_error
@@ -201,6 +218,22 @@ class OscarPlant(Plant):
         self._error5 = float(self._rng.uniform(-2 * e, 2 * e))
         self.trajectory.set_target(np.clip(target + self._error, LOWER, UPPER))
 
+    def shoulder_for(self, q3: float) -> float:
+        """θ2 [rad] that puts the hand at ``altitude`` for forearm angle ``q3`` (bisection)."""
+        def height(q2: float) -> float:
+            return float(tool_pose(np.array([0.0, q2, q3]))[2, 3]) - self.altitude
+
+        low, high = LOWER[1], UPPER[1]
+        if height(low) * height(high) > 0:  # unreachable: the nearest end
+            return float(low if abs(height(low)) < abs(height(high)) else high)
+        for _ in range(50):
+            middle = 0.5 * (low + high)
+            if height(low) * height(middle) <= 0:
+                high = middle
+            else:
+                low = middle
+        return 0.5 * (low + high)
+
     def place_object(self, x: float, y: float) -> None:
         """Put the disc's centre at (x, y) on the table [m]."""
         self.object = np.array([x, y], dtype=float)
@@ -219,15 +252,25 @@ class OscarPlant(Plant):
         return forward_kinematics(np.array([q1, q2, q3, 0.0,
                                             math.pi - q2 - q3 + self._error5, 0.0]))
 
+    def camera_pose(self) -> FloatArray:
+        """``T_base_camera`` (4, 4): the tool pose turned by the camera's rotation in the hand."""
+        c, s = math.cos(self.camera_rotation), math.sin(self.camera_rotation)
+        in_hand = np.eye(4)
+        in_hand[:2, :2] = [[c, -s], [s, c]]
+        return self.tool_pose() @ in_hand
+
+    def object_in_image(self) -> tuple[float, float]:
+        """Where the object's centre projects, relative to the image centre [px] (truth)."""
+        pose = self.camera_pose()
+        point = (np.r_[self.object, 0.0] - pose[:3, 3]) @ pose[:3, :3]
+        u, v = lens.project(point[None, :], self.effects)[0]
+        return float(u - lens.WIDTH / 2), float(v - lens.HEIGHT / 2)
+
     def frame(self) -> Frame:
         """The newest camera frame (rendered once per 40 ms frame period)."""
         sequence = math.floor(self.time / FRAME_PERIOD + 1e-9)
         if self._frame is None or self._frame.sequence != sequence:
-            pose = self.tool_pose()
-            c, s = math.cos(self.camera_rotation), math.sin(self.camera_rotation)
-            in_hand = np.eye(4)
-            in_hand[:2, :2] = [[c, -s], [s, c]]
-            image = lens.render(pose @ in_hand, self.object, self.object_radius, self.effects,
-                                self._rng)
+            image = lens.render(self.camera_pose(), self.object, self.object_radius,
+                                self.effects, self._rng)
             self._frame = Frame(t=sequence * FRAME_PERIOD, image=image, sequence=sequence)
         return self._frame

@@ -1,0 +1,116 @@
+"""The ICANN-91 trials: first reach, a second goal, a 45° camera turn, and one more goal.
+
+The hand stays at the plant's ``altitude``. Trial 1 starts from a fixed pose with the
+object off-centre; each later trial moves the object; before trial 3 the camera turns 45°
+in the hand. A trial ends when the object's centre is within ``tolerance`` camera units of
+the image centre (the true projection of its centre, lens effects included, not a
+measurement) and the arm is at rest.
+
+Metrics (the paper's numbers in brackets): ``cycles_to_first_reach`` (15-20 cycles),
+``moves_second_trial`` (4 moves), ``cycles_to_reach_after_rotation`` (26 cycles),
+``moves_after_rotation`` (3 moves). A cycle of the controller sends one set-point, so
+cycles and moves are both counted as set-points sent; ``frames_to_first_reach`` counts
+camera frames.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from handeye_hal.arrays import FloatArray
+from handeye_hal.errors import ConfigError
+from handeye_hal.plant import Plant
+from handeye_hal.task import Task
+from handeye_hal.types import Command, Observation, Reference, RigDescription
+from handeye_plants.oscar.plant import OscarPlant
+
+__all__ = ["Icann2DTask"]
+
+
+class Icann2DTask(Task):
+    """Four trials of the ICANN-91 experiment (plant ``oscar`` with ``altitude``).
+
+    Parameters
+    ----------
+    offsets : tuple of float
+        Object placement of each trial relative to the hand, (dx, dy) pairs [m].
+    rotation : float
+        Camera turn before trial 3 [rad].
+    tolerance : float
+        Reached within this many camera units ...
+    camera_unit : float
+        ... of this many pixels.
+    timeout : float
+        Longest trial [s].
+    """
+
+    requires = frozenset({"robot", "camera"})
+    plant = "oscar"
+
+    def __init__(self, *, offsets: tuple[float, ...] = (0.06, 0.04, -0.05, 0.06, 0.07, -0.03,
+                                                         -0.04, -0.06),
+                 rotation: float = math.radians(45.0), tolerance: float = 0.5,
+                 camera_unit: float = 32.0, timeout: float = 60.0) -> None:
+        if len(offsets) != 8:
+            raise ConfigError("expected four (dx, dy) pairs", path="offsets")
+        self.offsets = np.array(offsets).reshape(4, 2)
+        self.rotation, self.tolerance, self.unit = rotation, tolerance, camera_unit
+        self.timeout = timeout
+
+    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
+        super().reset(rig, rng, plant)
+        if not isinstance(plant, OscarPlant) or not plant.altitude:
+            raise ConfigError("oscar-2d needs plant 'oscar' with altitude set (e.g. 0.35)")
+        self._plant = plant
+        self.cycles = np.full(4, np.nan)
+        self.moves = np.full(4, np.nan)
+        self._trial = -1
+        self._next(0.0)
+
+    def _next(self, t: float) -> None:
+        self._trial += 1
+        if self._trial >= 4:
+            return
+        if self._trial == 2:
+            self._plant.adjust("camera_rotation", self.rotation)
+        hand = self._plant.tool_pose()[:2, 3]
+        self._plant.place_object(*(hand + self.offsets[self._trial]))
+        self._start, self._frames, self._moves, self._sequence = t, 0, 0, -1
+
+    def reference(self, t: float) -> Reference:
+        return Reference(t=t)
+
+    def update(self, observation: Observation, reference: Reference, command: Command,
+               truth: Mapping[str, FloatArray]) -> None:
+        if self._trial >= 4 or observation.frame is None:
+            return
+        if observation.frame.sequence != self._sequence:
+            self._sequence = observation.frame.sequence
+            self._frames += 1
+        if command.joints is not None:
+            self._moves += 1
+        x, y = self._plant.object_in_image()
+        resting = observation.joints is not None and not np.any(observation.joints.dq)
+        if max(abs(x), abs(y)) < self.tolerance * self.unit and resting:
+            self.cycles[self._trial] = self._frames
+            self.moves[self._trial] = self._moves
+            self._next(observation.t)
+        elif observation.t - self._start > self.timeout:
+            self._next(observation.t)
+
+    @property
+    def finished(self) -> bool:
+        return self._trial >= 4
+
+    def signals(self) -> dict[str, float]:
+        return {"trial": float(self._trial)}
+
+    def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
+        return {"cycles_to_first_reach": float(self.moves[0]),
+                "moves_second_trial": float(self.moves[1]),
+                "cycles_to_reach_after_rotation": float(self.moves[2]),
+                "moves_after_rotation": float(self.moves[3]),
+                "frames_to_first_reach": float(self.cycles[0])}
