@@ -28,6 +28,8 @@ class Task(ABC):
     plant: str | None = None
     """Registered name of the one plant the task works with (it places things in that
     scene), or None for any rig with the ``requires`` roles."""
+    plant_parameters: Mapping[str, object] = {}
+    """Parameters that plant needs for this task (used by the conformance checker)."""
 
     def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
         """Start a new run on ``rig``; ``plant`` is None for hardware or remote plants.

@@ -284,14 +284,15 @@ def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25)
     return report
 
 
-def rig_for(requires: frozenset[str], period: float = 0.02) -> FakeArmPlant:
+def rig_for(requires: frozenset[str], joints: int = 3) -> FakeArmPlant:
     """A fake plant offering the roles in ``requires``.
 
     Pressure-driven controllers get valves (two channels per joint, read-only encoders);
-    others get a position/velocity-commanded arm.
+    others get a position/velocity-commanded arm. A plug-in that needs another joint
+    count says so with a class attribute ``conformance_joints``.
     """
-    return FakeArmPlant(joints=3, valves="valves" in requires, camera="camera" in requires,
-                        gripper="gripper" in requires)
+    return FakeArmPlant(joints=joints, valves="valves" in requires,
+                        camera="camera" in requires, gripper="gripper" in requires)
 
 
 def check_controller(factory: Callable[..., Controller], params: dict[str, Any] | None = None,
@@ -308,7 +309,7 @@ def check_controller(factory: Callable[..., Controller], params: dict[str, Any] 
         bare = RigDescription(control_period=period)
         report.expect_raises("a rig without the required devices is refused", ConfigError,
                              lambda: factory(bare, **params))
-    plant = rig_for(requires, period)
+    plant = rig_for(requires, getattr(factory, "conformance_joints", 3))
     devices = plant.devices
     controller = None
     try:
@@ -369,7 +370,8 @@ def check_task(factory: Callable[..., Task], params: dict[str, Any] | None = Non
     plant_name = getattr(factory, "plant", None)
     if isinstance(plant_name, str):  # a task of one scene: check it on that plant
         plant_factory = default_registry.load("plants", plant_name)
-        plant = plant_factory(**bind_parameters(plant_factory, {}, path=plant_name))
+        values = dict(getattr(factory, "plant_parameters", {}))
+        plant = plant_factory(**bind_parameters(plant_factory, values, path=plant_name))
     else:
         plant = rig_for(getattr(factory, "requires", frozenset()))
     try:

@@ -60,6 +60,7 @@ class EyeInHand2DController(Controller):
     """
 
     requires = frozenset({"robot", "camera"})
+    conformance_joints = 2
 
     def __init__(self, rig: RigDescription, *, hidden: int = 10, memory: int = 100,
                  seed_step: float = 0.05, evaluations_per_cycle: int = 40,

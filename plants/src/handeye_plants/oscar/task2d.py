@@ -49,6 +49,7 @@ class Icann2DTask(Task):
 
     requires = frozenset({"robot", "camera"})
     plant = "oscar"
+    plant_parameters = {"altitude": 0.35}  # noqa: RUF012 - read-only class data
 
     def __init__(self, *, offsets: tuple[float, ...] = (0.06, 0.04, -0.05, 0.06, 0.07, -0.03,
                                                          -0.04, -0.06),
