@@ -12,7 +12,7 @@ import numpy as np
 from handeye_hal.arrays import FloatArray
 from handeye_hal.devices import Camera, Gripper, PressureValve, Robot
 from handeye_hal.errors import ConfigError
-from handeye_hal.types import RigDescription
+from handeye_hal.types import Observation, RigDescription
 
 __all__ = ["DeviceSet", "Plant", "Steppable"]
 
@@ -42,6 +42,15 @@ class DeviceSet:
             for role in ("robot", "camera", "valves", "gripper")
             if (device := getattr(self, role)) is not None
         }
+
+    def observe(self, t: float) -> Observation:
+        """Sense every device present (the *sense* step of a tick) at time ``t`` [s]."""
+        return Observation(
+            t=t,
+            joints=self.robot.read_state() if self.robot else None,
+            frame=self.camera.capture() if self.camera else None,
+            pressures=self.valves.read_pressures() if self.valves else None,
+        )
 
     def describe(self, control_period: float) -> RigDescription:
         """Build the :class:`RigDescription` a controller is given."""

@@ -245,12 +245,7 @@ def _ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], clock: 
                 rig.plant.adjust(name, value)
                 log.info("t = %.3f s: %s set to %g", t, name, value)
             applied += 1
-        observation = Observation(
-            t=t,
-            joints=devices.robot.read_state() if devices.robot else None,
-            frame=devices.camera.capture() if devices.camera else None,
-            pressures=devices.valves.read_pressures() if devices.valves else None,
-        )
+        observation = devices.observe(t)
         reference = rig.task.reference(t)
         command = rig.controller.step(observation, reference)
         _apply(devices, command)

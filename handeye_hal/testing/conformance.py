@@ -35,7 +35,6 @@ from handeye_hal.types import (
     Command,
     CommandMode,
     JointCommand,
-    Observation,
     Reference,
     RigDescription,
 )
@@ -324,12 +323,7 @@ def check_controller(factory: Callable[..., Controller], params: dict[str, Any] 
         with report.check(f"{ticks} closed-loop ticks give valid commands"):
             for i in range(ticks):
                 t = i * period
-                obs = Observation(
-                    t=t,
-                    joints=devices.robot.read_state() if devices.robot else None,
-                    frame=devices.camera.capture() if devices.camera else None,
-                    pressures=devices.valves.read_pressures() if devices.valves else None,
-                )
+                obs = devices.observe(t)
                 q = 0.3 * np.sin(t) * np.ones(rig.n_joints)
                 command = controller.step(obs, Reference(t=t, q=q, dq=0.3 * np.cos(t)
                                                          * np.ones(rig.n_joints),
@@ -345,13 +339,7 @@ def check_controller(factory: Callable[..., Controller], params: dict[str, Any] 
                 plant.step(period)
         with report.check("diagnostics keep the same keys"):
             keys = set(controller.diagnostics())
-            controller.step(Observation(t=ticks * period,
-                                        joints=devices.robot.read_state() if devices.robot
-                                        else None,
-                                        frame=devices.camera.capture() if devices.camera
-                                        else None,
-                                        pressures=devices.valves.read_pressures()
-                                        if devices.valves else None),
+            controller.step(devices.observe(ticks * period),
                             Reference(t=ticks * period, q=np.zeros(rig.n_joints)))
             _require(set(controller.diagnostics()) == keys, "diagnostic keys changed")
     finally:
