@@ -199,3 +199,22 @@ def test_real_time_mode_keeps_its_own_clock():
         units.close()
         bus.shutdown()
         plant.close()
+
+
+def test_vent_safe_state_empties_the_tubes(unit):
+    units, channel = unit
+    valve, encoder = drivers(channel, watchdog_periods=3, safe_state="vent")
+    try:
+        v = valve.devices.valves
+        v.activate()
+        for _ in range(20):
+            v.set_pressures([3.0e5, 2.0e5])
+            valve.step(0.02)
+        assert v.read_pressures().p[0] > 2.5e5
+        for _ in range(40):  # no set-points: the watchdog faults the unit, which vents
+            valve.step(0.02)
+        assert units.state_of(1) == "fault"
+        np.testing.assert_allclose(v.read_pressures().p, 0.0, atol=600e3 / 2047)
+    finally:
+        valve.close()
+        encoder.close()

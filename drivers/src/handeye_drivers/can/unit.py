@@ -339,9 +339,7 @@ class ServoValveUnits:
             log.warning("node %d: %s -> FAULT", node.node_id, text)
             node.state = State.FAULT
             node.values[(0x1001, 0)] = 0x01
-            self._emcy(node, reason)
-            if node.values[(0x2001, 0)] == 1 and not self.lockstep:
-                pass  # vented by the next real-time step
+            self._emcy(node, reason)  # the safe state applies from the next plant step
 
     def _emcy(self, node: _Node, reason: str, extra: bytes = b"") -> None:
         code = od.EMCY_CODES[reason]
