@@ -126,12 +126,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _quiet_console(record: logging.LogRecord) -> bool:
+    """Without --verbose the console shows our own warnings only: a failure is reported
+    once, by the one-line error, and third-party libraries' messages go to run.log."""
+    return record.name.startswith("handeye") and not getattr(record, "reported", False)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     console = logging.StreamHandler(sys.stderr)
     console.setLevel(logging.INFO if args.verbose else logging.WARNING)
     console.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    if not args.verbose:
+        console.addFilter(_quiet_console)
     # The root logger passes INFO on so that each run's run.log gets it; the console
     # shows it only with --verbose.
     logging.basicConfig(level=logging.INFO, handlers=[console])

@@ -219,7 +219,8 @@ def run_scenario(
         log.warning("interrupted after %d ticks; everything recorded so far is kept", ticks)
     except Exception as exc:
         error = f"{type(exc).__name__}: {exc}"
-        log.error("run failed after %d ticks: %s", ticks, error)
+        # run.log keeps it; the CLI reports it once, as its one-line error
+        log.error("run failed after %d ticks: %s", ticks, error, extra={"reported": True})
         raise
     finally:
         metrics = _finish(recorder, rig, scenario, directory)
