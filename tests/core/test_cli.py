@@ -51,3 +51,16 @@ def test_check_command_reports_conformance(capsys):
     out = capsys.readouterr().out
     assert "conforms" in out and "FAIL" not in out
     assert main(["check", "fake-ram"]) == 2
+
+
+def test_a_run_that_fails_reports_once_and_keeps_its_log(tmp_path):
+    out = tmp_path / "run"
+    result = subprocess.run(
+        [sys.executable, "-m", "handeye_hal.cli", "run", str(SCENARIOS / "quickstart.toml"),
+         "--out", str(out), "--set", "plant.joints=0"],
+        capture_output=True, text=True, check=False)
+    assert result.returncode == 2
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "plant.joints: must be >= 1" in lines[0]
+    assert "must be >= 1" in (out / "run.log").read_text()
+    assert '"status": "failed"' in (out / "manifest.json").read_text()
