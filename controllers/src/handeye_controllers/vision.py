@@ -46,7 +46,8 @@ NOT_VISIBLE = Blob(visible=False)
 
 
 def find_blob(frame: Frame, *, threshold: int = 128,
-              window: tuple[float, float, int] | None = None) -> Blob:
+              window: tuple[float, float, int] | None = None,
+              channel: int | None = None) -> Blob:
     """Find the bright object in ``frame``.
 
     Parameters
@@ -56,9 +57,17 @@ def find_blob(frame: Frame, *, threshold: int = 128,
     window : (x, y, half_size), optional
         Search only in the square of ``2·half_size`` px around (x, y) [px, relative to
         the image centre], e.g. around a prediction.
+    channel : int, optional
+        For colour images: look in this channel only (e.g. 0 for a red light), instead
+        of the grey level.
     """
-    image = frame.image if frame.image.ndim == 2 else cv2.cvtColor(frame.image,
-                                                                   cv2.COLOR_RGB2GRAY)
+    image: np.ndarray
+    if frame.image.ndim == 2:
+        image = frame.image
+    elif channel is not None:
+        image = np.ascontiguousarray(frame.image[:, :, channel])
+    else:
+        image = cv2.cvtColor(frame.image, cv2.COLOR_RGB2GRAY)
     height, width = image.shape
     left, top = 0, 0
     if window is not None:
