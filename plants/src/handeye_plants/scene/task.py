@@ -1,0 +1,102 @@
+"""Task ``train-tracking``: hand-eye calibration, then tracking the waggon (seed 002).
+
+The task lets the controller work (it gives no reference) and judges it from the log
+against the ground truth: the calibration error of the grid table and of a single linear
+map at the validation points (the paper: 2 mm and 47 mm), and the estimation and
+prediction errors of the Singer filter and of the two baselines (the paper: the
+second-order model's error about 7× larger), and how far the hand stays from the waggon.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from handeye_hal.arrays import FloatArray
+from handeye_hal.plotting import time_plot
+from handeye_hal.task import Task
+from handeye_hal.types import Reference
+
+__all__ = ["TrainTrackingTask"]
+
+
+class TrainTrackingTask(Task):
+    """Judge calibration and tracking from the log (plant ``train-scene``).
+
+    Parameters
+    ----------
+    settle : float
+        Tracking time ignored at its start, while the filters converge [s].
+    """
+
+    requires = frozenset({"robot", "camera"})
+    plant = "train-scene"
+
+    def __init__(self, *, settle: float = 3.0) -> None:
+        self.settle = settle
+
+    def reference(self, t: float) -> Reference:
+        return Reference(t=t)
+
+    def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
+        out: dict[str, float] = {}
+        if "ctrl.validating" not in log:
+            return out
+        valid = log["ctrl.validating"] > 0
+        hand = np.column_stack([log["truth.end_effector.0"], log["truth.end_effector.1"]])
+        for key, prefix in (("calibration_error_mm", "lamp_map"),
+                            ("linear_calibration_error_mm", "lamp_linear")):
+            mapped = np.column_stack([log[f"ctrl.{prefix}_x"], log[f"ctrl.{prefix}_y"]])
+            out[key] = float(1e3 * np.mean(np.linalg.norm(mapped[valid] - hand[valid],
+                                                          axis=1))) if valid.any() else math.nan
+        t = log["t"]
+        tracking = log["ctrl.phase"] == 2
+        if not tracking.any():
+            return out
+        start = t[tracking][0] + self.settle
+        frame_t = log["ctrl.frame_t"]
+        new = tracking & (t >= start) & np.r_[True, np.diff(frame_t) != 0] & np.isfinite(frame_t)
+        rt = float(log["ctrl.reaction_time"][-1])
+        truth_x, truth_y = log["truth.train.0"], log["truth.train.1"]
+
+        def truth_at(times: FloatArray) -> FloatArray:
+            return np.column_stack([np.interp(times, t, truth_x), np.interp(times, t, truth_y)])
+
+        seen = truth_at(frame_t[new])
+        ahead_ok = frame_t[new] + rt <= t[-1]
+        ahead = truth_at(frame_t[new] + rt)
+        for name, est_key, pred_key in (("singer", "singer_est", "singer_pred"),
+                                        ("cv", "cv_est", "cv_pred"), ("raw", "raw", "raw")):
+            est = np.column_stack([log[f"ctrl.{est_key}_x"], log[f"ctrl.{est_key}_y"]])[new]
+            pred = np.column_stack([log[f"ctrl.{pred_key}_x"], log[f"ctrl.{pred_key}_y"]])[new]
+            out[f"estimation_rmse_m_{name}"] = _rms(est - seen)
+            out[f"prediction_rmse_m_{name}"] = _rms((pred - ahead)[ahead_ok])
+        in_track = tracking & (t >= start)
+        out["tracking_error_m"] = _rms(hand[in_track] - np.column_stack(
+            [truth_x[in_track], truth_y[in_track]]))
+        return out
+
+    def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
+        if "ctrl.phase" not in log or not np.any(log["ctrl.phase"] == 2):
+            return []
+        tracking = log["ctrl.phase"] == 2
+        t = log["t"][tracking]
+        return [time_plot(directory / "tracking.png", t, [
+            ("x [m]", [("real", log["truth.train.0"][tracking]),
+                       ("estimated (Singer)", log["ctrl.singer_est_x"][tracking]),
+                       ("predicted over RT", log["ctrl.singer_pred_x"][tracking]),
+                       ("hand", log["truth.end_effector.0"][tracking])]),
+            ("y [m]", [("real", log["truth.train.1"][tracking]),
+                       ("estimated (Singer)", log["ctrl.singer_est_y"][tracking]),
+                       ("predicted over RT", log["ctrl.singer_pred_y"][tracking]),
+                       ("hand", log["truth.end_effector.1"][tracking])])],
+            title="tracking the waggon (cf. seed 002, figure 4)")]
+
+
+def _rms(errors: FloatArray) -> float:
+    if errors.size == 0:
+        return math.nan
+    return float(np.sqrt(np.mean(np.sum(np.square(errors), axis=1))))
