@@ -1,0 +1,219 @@
+"""The ``kalman-tracking`` controller: calibrate hand and eye, then follow a moving target.
+
+Phases (seed 002, sections 2-3):
+
+1. **calibrate** — the end effector's lamp visits a ``grid`` of nodes; at each, at rest and
+   with a fresh frame, the lamp's image position is recorded
+   (:class:`~handeye_controllers.tracking.calibration.CalibrationTable`);
+2. **validate** — a few random points are visited and mapped back, so the calibration error
+   can be judged against the ground truth (by the task, from the log);
+3. **track** — each frame the target's light is found (in a window around the predicted
+   image position; the whole frame when lost), mapped to the workspace and fed to a Singer
+   filter and, in parallel, to the constant-velocity and no-filter baselines; the Singer
+   prediction over the reaction time RT is the planner's target, bounded by λ (eq. 5).
+
+Uses only the ``Robot`` (position set-points x1, x2, φ) and ``Camera`` interfaces and the
+vision pipeline.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from handeye_controllers.tracking.calibration import CalibrationTable, grid_nodes
+from handeye_controllers.tracking.planner import BoundedPlanner
+from handeye_controllers.tracking.singer import (
+    ConstantVelocityTracker,
+    RawTracker,
+    SingerTracker,
+)
+from handeye_controllers.vision import find_blob
+from handeye_hal.arrays import FloatArray
+from handeye_hal.controller import Controller
+from handeye_hal.errors import ConfigError
+from handeye_hal.types import (
+    Command,
+    CommandMode,
+    JointCommand,
+    Observation,
+    Reference,
+    RigDescription,
+)
+
+__all__ = ["KalmanTrackingController"]
+
+CALIBRATE, VALIDATE, TRACK = 0, 1, 2
+
+
+class KalmanTrackingController(Controller):
+    """Hand-eye calibration, Singer-filter tracking and bounded pursuit of a moving light.
+
+    Parameters
+    ----------
+    grid : tuple of int
+        Calibration nodes (columns, rows); 16 × 8 in the paper.
+    margin : float
+        Distance of the outer nodes from the workspace border [m].
+    validation_points : int
+        Random points visited after calibration.
+    sigma_m, beta : float
+        Singer model: acceleration spread [m/s²] and manoeuvring rate [1/s].
+    measurement_noise : float
+        σw of a mapped position [m].
+    reaction_time : float
+        RT: how far ahead of the last frame the target is predicted [s].
+    velocity_scale : float
+        λ of the planner.
+    v_ref, a_ref : float
+        The planner's bounds at λ = 1 [m/s, m/s²].
+    target_channel, lamp_channel : int
+        Colour channels of the target's light (red: 0) and the hand's lamp (blue: 2).
+    window : int
+        Half size of the search window around the predicted image position [px].
+    """
+
+    requires = frozenset({"robot", "camera"})
+
+    def __init__(self, rig: RigDescription, *, grid: tuple[int, int] = (16, 8),
+                 margin: float = 0.1, validation_points: int = 20, sigma_m: float = 0.7,
+                 beta: float = 1.0, measurement_noise: float = 0.003,
+                 reaction_time: float = 0.2, velocity_scale: float = 1.0, v_ref: float = 0.8,
+                 a_ref: float = 2.0, target_channel: int = 0, lamp_channel: int = 2,
+                 window: int = 40) -> None:
+        super().__init__(rig)
+        if CommandMode.POSITION not in rig.command_modes or rig.n_joints < 2:
+            raise ConfigError("needs a robot with position set-points for x1, x2 (, φ)")
+        if min(grid) < 2:
+            raise ConfigError(f"expected at least 2 × 2 nodes, got {list(grid)}", path="grid")
+        if reaction_time < 0:
+            raise ConfigError(f"must be >= 0 s, got {reaction_time}", path="reaction_time")
+        assert rig.joint_limits is not None and rig.camera is not None
+        low = rig.joint_limits.lower[:2] + margin
+        high = rig.joint_limits.upper[:2] - margin
+        self.nodes = grid_nodes(grid[0], grid[1], low, high)
+        self.validation_count = validation_points
+        self._low, self._high = low, high
+        self.sigma_m, self.beta, self.noise = sigma_m, beta, measurement_noise
+        self.reaction_time = reaction_time
+        self.scale, self.v_ref, self.a_ref = velocity_scale, v_ref, a_ref
+        self.target_channel, self.lamp_channel = target_channel, lamp_channel
+        self.window = window
+        self.frame_period = rig.camera.frame_period
+        self.reset(np.random.default_rng(0))
+
+    def reset(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self.phase = CALIBRATE
+        self._queue = list(self.nodes)
+        self._validation = [rng.uniform(self._low, self._high) for _ in
+                            range(self.validation_count)]
+        self._pixels: list[FloatArray] = []
+        self._positions: list[FloatArray] = []
+        self._goal: FloatArray | None = None
+        self._sent_at = -math.inf
+        self._sequence = -1
+        self.table: CalibrationTable | None = None
+        self.trackers: dict[str, SingerTracker | ConstantVelocityTracker | RawTracker] = {
+            "singer": SingerTracker(self.frame_period, self.sigma_m, self.beta, self.noise),
+            "cv": ConstantVelocityTracker(self.frame_period, self.sigma_m, self.noise),
+            "raw": RawTracker(),
+        }
+        self.planner: BoundedPlanner | None = None
+        self._predicted_pixel: FloatArray | None = None
+        self._diag = {k: math.nan for k in (
+            "lamp_map_x", "lamp_map_y", "lamp_linear_x", "lamp_linear_y", "singer_est_x",
+            "singer_est_y", "singer_pred_x", "singer_pred_y", "cv_est_x", "cv_est_y",
+            "cv_pred_x", "cv_pred_y", "raw_x", "raw_y", "frame_t")}
+        self._diag.update(phase=0.0, validating=0.0, visible=0.0,
+                          reaction_time=self.reaction_time)
+
+    # -- phases ---------------------------------------------------------------------------
+    def step(self, observation: Observation, reference: Reference) -> Command:
+        assert observation.joints is not None and observation.frame is not None
+        self._diag["validating"] = 0.0
+        if self.phase in (CALIBRATE, VALIDATE):
+            return self._visit(observation)
+        return self._track(observation)
+
+    def _visit(self, observation: Observation) -> Command:
+        joints, frame = observation.joints, observation.frame
+        assert joints is not None and frame is not None
+        queue = self._queue if self.phase == CALIBRATE else self._validation
+        if self._goal is None:
+            if not queue:
+                return self._next_phase(joints.q)
+            self._goal = queue.pop(0)
+            self._sent_at = joints.t
+            return Command(joints=self._set_point(joints.q, self._goal))
+        at_rest = not np.any(joints.dq)
+        if not at_rest or frame.t <= self._sent_at + 1e-9 or frame.sequence == self._sequence:
+            return Command()
+        self._sequence = frame.sequence
+        lamp = find_blob(frame, channel=self.lamp_channel)
+        if lamp.visible:
+            pixel = np.array([lamp.x, lamp.y])
+            if self.phase == CALIBRATE:
+                self._pixels.append(pixel)
+                self._positions.append(joints.q[:2].copy())
+            elif self.table is not None:
+                self._diag.update(validating=1.0)
+                self._diag["lamp_map_x"], self._diag["lamp_map_y"] = self.table.to_workspace(pixel)
+                self._diag["lamp_linear_x"], self._diag["lamp_linear_y"] = self.table.linear(pixel)
+        self._goal = None
+        return Command()
+
+    def _next_phase(self, q: FloatArray) -> Command:
+        if self.phase == CALIBRATE:
+            self.table = CalibrationTable(np.array(self._pixels), np.array(self._positions))
+            self.phase = VALIDATE
+        else:
+            self.phase = TRACK
+            self.planner = BoundedPlanner(q[:2], scale=self.scale, v_ref=self.v_ref,
+                                          a_ref=self.a_ref)
+        self._diag["phase"] = float(self.phase)
+        return Command()
+
+    def _track(self, observation: Observation) -> Command:
+        joints, frame = observation.joints, observation.frame
+        assert joints is not None and frame is not None and self.table is not None
+        assert self.planner is not None
+        if frame.sequence != self._sequence:
+            self._sequence = frame.sequence
+            window = None
+            if self._predicted_pixel is not None:
+                window = (float(self._predicted_pixel[0]), float(self._predicted_pixel[1]),
+                          self.window)
+            light = find_blob(frame, channel=self.target_channel, window=window)
+            if not light.visible and window is not None:  # lost: search the whole frame
+                light = find_blob(frame, channel=self.target_channel)
+            z = self.table.to_workspace(np.array([light.x, light.y])) if light.visible \
+                else None
+            self._diag["visible"] = float(light.visible)
+            if light.visible:
+                self._predicted_pixel = np.array([light.x, light.y])
+            for name, tracker in self.trackers.items():
+                tracker.update(z)
+                est, pred = tracker.estimate, tracker.predict(self.reaction_time)
+                if name == "raw":
+                    self._diag["raw_x"], self._diag["raw_y"] = est
+                else:
+                    self._diag[f"{name}_est_x"], self._diag[f"{name}_est_y"] = est
+                    self._diag[f"{name}_pred_x"], self._diag[f"{name}_pred_y"] = pred
+            self._diag["frame_t"] = frame.t
+        target = np.array([self._diag["singer_pred_x"], self._diag["singer_pred_y"]])
+        if not np.all(np.isfinite(target)):
+            return Command()
+        position = self.planner.step(target, self.rig.control_period)
+        return Command(joints=self._set_point(joints.q, position))
+
+    def _set_point(self, q: FloatArray, xy: FloatArray) -> JointCommand:
+        limits = self.rig.joint_limits
+        assert limits is not None
+        values = q.copy()
+        values[:2] = xy
+        return JointCommand(CommandMode.POSITION, np.clip(values, limits.lower, limits.upper))
+
+    def diagnostics(self) -> dict[str, float]:
+        return dict(self._diag)
