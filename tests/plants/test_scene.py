@@ -1,0 +1,94 @@
+"""The train scene, hand-eye calibration, the planner and the tracking run (seed 002)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from handeye_controllers.tracking.calibration import CalibrationTable, grid_nodes
+from handeye_controllers.tracking.planner import BoundedPlanner
+from handeye_controllers.vision import find_blob
+from handeye_hal.runner import run_scenario
+from handeye_hal.scenario import load_scenario
+from handeye_plants.scene import TrainScenePlant, world_to_pixel
+from handeye_plants.scene.plant import HEIGHT, WIDTH
+from handeye_plants.scene.track import Track
+
+from ..conftest import SCENARIOS
+
+CENTRE = np.array([WIDTH / 2, HEIGHT / 2])
+
+
+def test_track_respects_speed_and_normal_acceleration():
+    track = Track(speed=0.6, normal_acceleration=1.4)
+    assert track.speed.max() == pytest.approx(0.6)
+    assert np.max(track.speed**2 * track.curvature) <= 1.4 + 1e-9
+    assert 5.0 < track.length < 10.0
+    np.testing.assert_allclose(track.position(track.length), track.position(0.0), atol=1e-9)
+    for s in np.linspace(0, track.length, 50):
+        x, y = track.position(s)
+        assert 0 < x < 3 and 0 < y < 2
+
+
+def test_calibration_table_against_a_single_linear_map():
+    nodes = grid_nodes(16, 8, np.array([0.1, 0.1]), np.array([2.9, 1.9]))
+    pixels = world_to_pixel(nodes) - CENTRE
+    table = CalibrationTable(pixels, nodes)
+    np.testing.assert_allclose(table.to_workspace(pixels[37]), nodes[37], atol=1e-9)
+    rng = np.random.default_rng(0)
+    points = rng.uniform([0.2, 0.2], [2.8, 1.8], (200, 2))
+    seen = world_to_pixel(points) - CENTRE
+    table_error = np.mean([np.linalg.norm(table.to_workspace(p) - x)
+                           for p, x in zip(seen, points, strict=True)])
+    linear_error = np.mean([np.linalg.norm(table.linear(p) - x)
+                            for p, x in zip(seen, points, strict=True)])
+    assert table_error < 0.003 and linear_error > 3 * table_error  # [m]
+
+
+def test_planner_never_exceeds_its_bounds():
+    planner = BoundedPlanner(np.zeros(2), scale=1.3, v_ref=0.8, a_ref=2.0)
+    previous = np.zeros(2)
+    dt = 0.04
+    for k in range(300):
+        target = np.array([1.0 + 0.5 * math.sin(0.05 * k), 0.5 * math.cos(0.03 * k)])
+        planner.step(target, dt)
+        assert np.linalg.norm(planner.velocity) <= 1.3 * 0.8 + 1e-9
+        assert np.linalg.norm(planner.velocity - previous) <= 1.3**2 * 2.0 * dt + 1e-9
+        previous = planner.velocity.copy()
+
+
+def test_the_camera_sees_the_bulb_where_the_model_says():
+    plant = TrainScenePlant(measurement_noise=0.0, lamp=False)
+    try:
+        blob = find_blob(plant.frame(), channel=0)
+        expected = world_to_pixel(plant.track.position(plant.s))[0] - CENTRE
+        np.testing.assert_allclose([blob.x, blob.y], expected, atol=0.2)  # px, a 4 px disc
+        assert not find_blob(plant.frame(), channel=2).visible  # no lamp shown
+    finally:
+        plant.close()
+
+
+def test_a_drop_lands_in_the_waggon_only_when_above_it():
+    plant = TrainScenePlant()
+    gripper = plant.devices.gripper
+    with gripper:
+        above = plant.track.position(plant.track.advance(plant.s, 0.1))
+        plant.arm.q[:2] = above
+        plant.arm.dq[:2] = 0.0
+        gripper.set_active(False)
+        plant.holding = True
+        plant.arm.q[:2] = above + np.array([0.2, 0.0])
+        gripper.set_active(False)
+    assert plant.drops == [True, False]
+    plant.close()
+
+
+def test_tracking_run_calibrates_and_tracks(tmp_path):
+    scenario = load_scenario(SCENARIOS / "train-tracking.toml", ["duration=130.0"])
+    result = run_scenario(scenario, tmp_path / "run", progress=False)
+    m = result.metrics
+    assert m["calibration_error_mm"] < 10 < m["linear_calibration_error_mm"]
+    assert m["estimation_rmse_m_singer"] < m["estimation_rmse_m_raw"]
+    assert m["prediction_rmse_m_singer"] < 0.5 * m["prediction_rmse_m_raw"]
+    assert m["tracking_error_m"] < 0.1
+    assert (tmp_path / "run" / "plots" / "tracking.png").exists()
