@@ -232,6 +232,7 @@ class TrainScenePlant(Plant):
         return {"train": self.track.position(self.s),
                 "train_velocity": speed * np.array([math.cos(heading), math.sin(heading)]),
                 "end_effector": self.arm.q[:2].copy(),
+                "drops": np.array([float(len(self.drops))]),
                 "drops_in": np.array([float(sum(self.drops))])}
 
     def adjust(self, name: str, value: float) -> None:
@@ -276,11 +277,13 @@ class TrainScenePlant(Plant):
                 spots.append((self.track.position(s), (255, 40, 40)))
             if self.lamp:
                 spots.append((self.arm.q[:2], (40, 40, 255)))
-            for position, colour in spots:
+            for position, colour in spots:  # lights add up where they overlap
                 centre = world_to_pixel(position)[0] + self.noise * self._rng.standard_normal(2)
                 shift = 4
-                cv2.circle(image, tuple(round(c * (1 << shift)) for c in centre),
+                light = np.zeros_like(image)
+                cv2.circle(light, tuple(round(c * (1 << shift)) for c in centre),
                            4 << shift, colour, -1, lineType=cv2.LINE_AA, shift=shift)
+                image = np.asarray(cv2.add(image, light), dtype=np.uint8)
             image = np.asarray(cv2.GaussianBlur(image, (5, 5), 1.0), dtype=np.uint8)
             self._frame = Frame(t=exposure, image=image, sequence=sequence)
         return self._frame
