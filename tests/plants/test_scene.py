@@ -88,7 +88,19 @@ def test_tracking_run_calibrates_and_tracks(tmp_path):
     result = run_scenario(scenario, tmp_path / "run", progress=False)
     m = result.metrics
     assert m["calibration_error_mm"] < 10 < m["linear_calibration_error_mm"]
-    assert m["estimation_rmse_m_singer"] < m["estimation_rmse_m_raw"]
+    assert m["estimation_rmse_m_singer"] < 0.01
+    assert m["prediction_rmse_m_singer"] < m["prediction_rmse_m_cv"]
     assert m["prediction_rmse_m_singer"] < 0.5 * m["prediction_rmse_m_raw"]
     assert m["tracking_error_m"] < 0.1
     assert (tmp_path / "run" / "plots" / "tracking.png").exists()
+
+
+def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
+    scenario = load_scenario(SCENARIOS / "train-loading.toml", ["duration=170.0"])
+    m = run_scenario(scenario, tmp_path / "load", progress=False).metrics
+    assert m["drops"] >= 5
+    assert m["load_success"] > 0.6
+    strict = load_scenario(SCENARIOS / "train-loading.toml",
+                           ["duration=170.0", "controller.match_tolerance_mm=0.1"])
+    m = run_scenario(strict, tmp_path / "strict", progress=False).metrics
+    assert "drops" not in m  # never matched closely enough: the magnet keeps its object

@@ -10,7 +10,12 @@ Phases (seed 002, sections 2-3):
 3. **track** — each frame the target's light is found (in a window around the predicted
    image position; the whole frame when lost), mapped to the workspace and fed to a Singer
    filter and, in parallel, to the constant-velocity and no-filter baselines; the Singer
-   prediction over the reaction time RT is the planner's target, bounded by λ (eq. 5).
+   prediction over the reaction time RT is the planner's target, bounded by λ (eq. 5);
+4. **load** (with ``load = true``, section 4) — while tracking, the magnet releases its
+   object when the hand and the waggon matched within ``match_tolerance`` in
+   ``match_frames`` consecutive images and the filtered acceleration is below
+   ``max_acceleration``; ``reload_time`` later the magnet is switched on again for the next
+   object.
 
 Uses only the ``Robot`` (position set-points x1, x2, φ) and ``Camera`` interfaces and the
 vision pipeline.
@@ -72,6 +77,16 @@ class KalmanTrackingController(Controller):
         Colour channels of the target's light (red: 0) and the hand's lamp (blue: 2).
     window : int
         Half size of the search window around the predicted image position [px].
+    load : bool
+        Drop objects into the waggon while tracking (needs a gripper).
+    match_tolerance : float
+        Largest hand–waggon distance that counts as matched [m].
+    match_frames : int
+        Consecutive matched images before a release.
+    max_acceleration : float
+        Largest filtered waggon acceleration at a release [m/s²].
+    reload_time : float
+        Time from a release to switching the magnet on again [s].
     """
 
     requires = frozenset({"robot", "camera"})
@@ -81,7 +96,11 @@ class KalmanTrackingController(Controller):
                  beta: float = 1.0, measurement_noise: float = 0.003,
                  reaction_time: float = 0.2, velocity_scale: float = 1.0, v_ref: float = 0.8,
                  a_ref: float = 2.0, target_channel: int = 0, lamp_channel: int = 2,
-                 window: int = 40) -> None:
+                 window: int = 40, load: bool = False, match_tolerance: float = 0.02,
+                 match_frames: int = 4, max_acceleration: float = 0.5,
+                 reload_time: float = 1.0) -> None:
+        if load:
+            self.requires = self.requires | {"gripper"}
         super().__init__(rig)
         if CommandMode.POSITION not in rig.command_modes or rig.n_joints < 2:
             raise ConfigError("needs a robot with position set-points for x1, x2 (, φ)")
@@ -100,6 +119,12 @@ class KalmanTrackingController(Controller):
         self.scale, self.v_ref, self.a_ref = velocity_scale, v_ref, a_ref
         self.target_channel, self.lamp_channel = target_channel, lamp_channel
         self.window = window
+        if match_tolerance <= 0 or match_frames < 1 or max_acceleration <= 0:
+            raise ConfigError("expected match_tolerance > 0 m, match_frames >= 1 and "
+                              f"max_acceleration > 0 m/s², got {match_tolerance}, "
+                              f"{match_frames}, {max_acceleration}", path="load")
+        self.load, self.match_tolerance, self.match_frames = load, match_tolerance, match_frames
+        self.max_acceleration, self.reload_time = max_acceleration, reload_time
         self.frame_period = rig.camera.frame_period
         self.reset(np.random.default_rng(0))
 
@@ -122,12 +147,15 @@ class KalmanTrackingController(Controller):
         }
         self.planner: BoundedPlanner | None = None
         self._predicted_pixel: FloatArray | None = None
+        self._matched = 0
+        self._released_at: float | None = None
         self._diag = {k: math.nan for k in (
             "lamp_map_x", "lamp_map_y", "lamp_linear_x", "lamp_linear_y", "singer_est_x",
             "singer_est_y", "singer_pred_x", "singer_pred_y", "cv_est_x", "cv_est_y",
             "cv_pred_x", "cv_pred_y", "raw_x", "raw_y", "frame_t")}
         self._diag.update(phase=0.0, validating=0.0, visible=0.0,
-                          reaction_time=self.reaction_time)
+                          reaction_time=self.reaction_time, releases=0.0, match_error=math.nan,
+                          acceleration=math.nan)
 
     # -- phases ---------------------------------------------------------------------------
     def step(self, observation: Observation, reference: Reference) -> Command:
@@ -202,11 +230,39 @@ class KalmanTrackingController(Controller):
                     self._diag[f"{name}_est_x"], self._diag[f"{name}_est_y"] = est
                     self._diag[f"{name}_pred_x"], self._diag[f"{name}_pred_y"] = pred
             self._diag["frame_t"] = frame.t
+            if self.load:
+                self._count_match(joints.q[:2], joints.t - frame.t)
         target = np.array([self._diag["singer_pred_x"], self._diag["singer_pred_y"]])
         if not np.all(np.isfinite(target)):
             return Command()
         position = self.planner.step(target, self.rig.control_period)
-        return Command(joints=self._set_point(joints.q, position))
+        return Command(joints=self._set_point(joints.q, position),
+                       gripper_active=self._magnet(joints.t) if self.load else None)
+
+    def _count_match(self, hand: FloatArray, since_frame: float) -> None:
+        """After a new frame: is the hand where the waggon is now, and is it not turning?"""
+        singer = self.trackers["singer"]
+        assert isinstance(singer, SingerTracker)
+        error = float(np.linalg.norm(hand - singer.predict(since_frame)))
+        acceleration = float(np.linalg.norm(singer.acceleration))
+        calm = acceleration < self.max_acceleration
+        self._diag.update(match_error=error, acceleration=acceleration)
+        visible = self._diag["visible"] > 0
+        self._matched = self._matched + 1 if visible and calm and \
+            error < self.match_tolerance else 0
+
+    def _magnet(self, t: float) -> bool:
+        """The magnet's state: off for ``reload_time`` after each release."""
+        if self._released_at is not None:
+            if t - self._released_at < self.reload_time:
+                return False
+            self._released_at = None
+            self._matched = 0
+        if self._matched >= self.match_frames:
+            self._released_at = t
+            self._diag["releases"] += 1
+            return False
+        return True
 
     def _set_point(self, q: FloatArray, xy: FloatArray) -> JointCommand:
         limits = self.rig.joint_limits

@@ -141,6 +141,11 @@ class SingerTracker(_Tracker):
         kf.P = np.diag([noise**2, 1.0, self.sigma_m**2])
         return kf
 
+    @property
+    def acceleration(self) -> FloatArray:
+        """Filtered acceleration (2,) [m/s²] at the time of the last frame."""
+        return np.array([kf.x[2, 0] for kf in self.filters])
+
     def _transition(self, horizon: float) -> FloatArray:
         return singer_transition(horizon, self.beta) if horizon > 0 else np.eye(3)
 

@@ -77,6 +77,9 @@ class TrainTrackingTask(Task):
         in_track = tracking & (t >= start)
         out["tracking_error_m"] = _rms(hand[in_track] - np.column_stack(
             [truth_x[in_track], truth_y[in_track]]))
+        if "truth.drops" in log and log["truth.drops"][-1] > 0:
+            drops, hits = log["truth.drops"][-1], log["truth.drops_in"][-1]
+            out.update(drops=float(drops), drops_in=float(hits), load_success=float(hits / drops))
         return out
 
     def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
