@@ -218,3 +218,18 @@ def test_vent_safe_state_empties_the_tubes(unit):
     finally:
         valve.close()
         encoder.close()
+
+
+def _sdo_download(node_id, index, sub, value, size):
+    command = {1: 0x2F, 2: 0x2B, 4: 0x23}[size]
+    data = struct.pack("<BHB", command, index, sub) + value.to_bytes(4, "little")
+    return can.Message(arbitration_id=od.SDO_RX_BASE + node_id, data=data, is_extended_id=False)
+
+
+def test_a_host_connecting_late_is_not_taken_for_a_lost_master(unit):
+    units, _channel = unit
+    time.sleep(0.3)  # the unit has been serving longer than the consumer timeout below
+    units.handle(_sdo_download(1, 0x1016, 1, (od.MASTER_NODE_ID << 16) | 150, 4))
+    units.handle(_sdo_download(1, 0x6040, 0, 0x1, 2))
+    units._check_master(time.monotonic())  # a supervision tick before the first heartbeat
+    assert units.state_of(1) == "active"

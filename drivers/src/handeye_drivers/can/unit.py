@@ -386,6 +386,11 @@ class ServoValveUnits:
                 self._control(node, value)
             else:
                 node.values[(index, sub)] = value
+            if (index, sub) == (0x1016, 1):
+                # The consumer time counts from its configuration, not from the unit's start:
+                # a host that connects later than the timeout would otherwise fault the unit
+                # between enabling it and its first heartbeat.
+                self._master_seen = time.monotonic()
             return self._send(od.SDO_TX_BASE + node.node_id, bytes([0x60]) + header + bytes(4))
         return self._sdo_abort(node, header, SDO_ABORT_COMMAND)
 
