@@ -104,3 +104,10 @@ def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
                            ["duration=170.0", "controller.match_tolerance_mm=0.1"])
     m = run_scenario(strict, tmp_path / "strict", progress=False).metrics
     assert "drops" not in m  # never matched closely enough: the magnet keeps its object
+
+
+def test_the_reaction_time_is_learned_from_far_too_low(tmp_path):
+    scenario = load_scenario(SCENARIOS / "train-learn-rt.toml")
+    m = run_scenario(scenario, tmp_path / "rt", progress=False).metrics
+    assert 0.15 < m["reaction_time_s"] < 0.3  # from 0.05 s; the paper's optimum is 0.2 s
+    assert m["load_success"] > 0.6

@@ -17,6 +17,10 @@ Phases (seed 002, sections 2-3):
    ``max_acceleration``; ``reload_time`` later the magnet is switched on again for the next
    object.
 
+With ``learn_reaction_time = true`` the first part of tracking learns RT by stochastic
+optimisation (:mod:`~handeye_controllers.tracking.reaction_time`, section 3.2) before any
+object is dropped.
+
 Uses only the ``Robot`` (position set-points x1, x2, φ) and ``Camera`` interfaces and the
 vision pipeline.
 """
@@ -29,6 +33,7 @@ import numpy as np
 
 from handeye_controllers.tracking.calibration import CalibrationTable, grid_nodes
 from handeye_controllers.tracking.planner import BoundedPlanner
+from handeye_controllers.tracking.reaction_time import ReactionTimeSearch
 from handeye_controllers.tracking.singer import (
     ConstantVelocityTracker,
     RawTracker,
@@ -87,6 +92,12 @@ class KalmanTrackingController(Controller):
         Largest filtered waggon acceleration at a release [m/s²].
     reload_time : float
         Time from a release to switching the magnet on again [s].
+    learn_reaction_time : bool
+        Learn RT while tracking, starting from ``reaction_time``.
+    rt_rounds, rt_images, rt_repeats : int
+        Comparisons, images per trial and trials per RT of the search.
+    rt_perturbation : float
+        Standard deviation of the search's perturbations [s].
     """
 
     requires = frozenset({"robot", "camera"})
@@ -98,7 +109,9 @@ class KalmanTrackingController(Controller):
                  a_ref: float = 2.0, target_channel: int = 0, lamp_channel: int = 2,
                  window: int = 40, load: bool = False, match_tolerance: float = 0.02,
                  match_frames: int = 4, max_acceleration: float = 0.5,
-                 reload_time: float = 1.0) -> None:
+                 reload_time: float = 1.0, learn_reaction_time: bool = False,
+                 rt_rounds: int = 20, rt_images: int = 30, rt_repeats: int = 4,
+                 rt_perturbation: float = 0.05) -> None:
         if load:
             self.requires = self.requires | {"gripper"}
         super().__init__(rig)
@@ -125,6 +138,13 @@ class KalmanTrackingController(Controller):
                               f"{match_frames}, {max_acceleration}", path="load")
         self.load, self.match_tolerance, self.match_frames = load, match_tolerance, match_frames
         self.max_acceleration, self.reload_time = max_acceleration, reload_time
+        if min(rt_rounds, rt_images, rt_repeats) < 1 or rt_perturbation <= 0:
+            raise ConfigError("expected rt_rounds, rt_images, rt_repeats >= 1 and "
+                              f"rt_perturbation > 0 s, got {rt_rounds}, {rt_images}, "
+                              f"{rt_repeats}, {rt_perturbation}", path="rt_rounds")
+        self.learn_reaction_time = learn_reaction_time
+        self.rt_rounds, self.rt_images, self.rt_repeats = rt_rounds, rt_images, rt_repeats
+        self.rt_perturbation = rt_perturbation
         self.frame_period = rig.camera.frame_period
         self.reset(np.random.default_rng(0))
 
@@ -148,6 +168,10 @@ class KalmanTrackingController(Controller):
         self.planner: BoundedPlanner | None = None
         self._predicted_pixel: FloatArray | None = None
         self._matched = 0
+        self._tracked_frames = 0
+        self.rt_search = ReactionTimeSearch(
+            self.reaction_time, rng, perturbation=self.rt_perturbation, rounds=self.rt_rounds,
+            images=self.rt_images, repeats=self.rt_repeats) if self.learn_reaction_time else None
         self._released_at: float | None = None
         self._diag = {k: math.nan for k in (
             "lamp_map_x", "lamp_map_y", "lamp_linear_x", "lamp_linear_y", "singer_est_x",
@@ -221,16 +245,19 @@ class KalmanTrackingController(Controller):
             self._diag["visible"] = float(light.visible)
             if light.visible:
                 self._predicted_pixel = np.array([light.x, light.y])
+            self._learn_reaction_time(joints.q[:2], z)
+            reaction_time = self._reaction_time()
+            self._diag["reaction_time"] = reaction_time
             for name, tracker in self.trackers.items():
                 tracker.update(z)
-                est, pred = tracker.estimate, tracker.predict(self.reaction_time)
+                est, pred = tracker.estimate, tracker.predict(reaction_time)
                 if name == "raw":
                     self._diag["raw_x"], self._diag["raw_y"] = est
                 else:
                     self._diag[f"{name}_est_x"], self._diag[f"{name}_est_y"] = est
                     self._diag[f"{name}_pred_x"], self._diag[f"{name}_pred_y"] = pred
             self._diag["frame_t"] = frame.t
-            if self.load:
+            if self.load and (self.rt_search is None or self.rt_search.done):
                 self._count_match(joints.q[:2], joints.t - frame.t)
         target = np.array([self._diag["singer_pred_x"], self._diag["singer_pred_y"]])
         if not np.all(np.isfinite(target)):
@@ -238,6 +265,19 @@ class KalmanTrackingController(Controller):
         position = self.planner.step(target, self.rig.control_period)
         return Command(joints=self._set_point(joints.q, position),
                        gripper_active=self._magnet(joints.t) if self.load else None)
+
+    def _reaction_time(self) -> float:
+        return self.reaction_time if self.rt_search is None else self.rt_search.current
+
+    def _learn_reaction_time(self, hand: FloatArray, z: FloatArray | None) -> None:
+        """Score the RT in use by the hand's distance from the target seen in this image."""
+        self._tracked_frames += 1
+        if self.rt_search is None or self.rt_search.done:
+            return
+        if z is None:
+            self.rt_search.restart_trial()
+        elif self._tracked_frames > self.rt_search.images:  # the hand has caught up
+            self.rt_search.record(float(np.linalg.norm(hand - z)))
 
     def _count_match(self, hand: FloatArray, since_frame: float) -> None:
         """After a new frame: is the hand where the waggon is now, and is it not turning?"""

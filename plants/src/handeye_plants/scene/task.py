@@ -59,13 +59,14 @@ class TrainTrackingTask(Task):
         start = t[tracking][0] + self.settle
         frame_t = log["ctrl.frame_t"]
         new = tracking & (t >= start) & np.r_[True, np.diff(frame_t) != 0] & np.isfinite(frame_t)
-        rt = float(log["ctrl.reaction_time"][-1])
+        rt = log["ctrl.reaction_time"][new]  # RT in use at each frame (it may be learned)
         truth_x, truth_y = log["truth.train.0"], log["truth.train.1"]
 
         def truth_at(times: FloatArray) -> FloatArray:
             return np.column_stack([np.interp(times, t, truth_x), np.interp(times, t, truth_y)])
 
         seen = truth_at(frame_t[new])
+        out["reaction_time_s"] = float(log["ctrl.reaction_time"][-1])
         ahead_ok = frame_t[new] + rt <= t[-1]
         ahead = truth_at(frame_t[new] + rt)
         for name, est_key, pred_key in (("singer", "singer_est", "singer_pred"),
@@ -95,7 +96,8 @@ class TrainTrackingTask(Task):
             ("y [m]", [("real", log["truth.train.1"][tracking]),
                        ("estimated (Singer)", log["ctrl.singer_est_y"][tracking]),
                        ("predicted over RT", log["ctrl.singer_pred_y"][tracking]),
-                       ("hand", log["truth.end_effector.1"][tracking])])],
+                       ("hand", log["truth.end_effector.1"][tracking])]),
+            ("reaction time [s]", [("RT in use", log["ctrl.reaction_time"][tracking])])],
             title="tracking the waggon (cf. seed 002, figure 4)")]
 
 
