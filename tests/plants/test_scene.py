@@ -111,3 +111,15 @@ def test_the_reaction_time_is_learned_from_far_too_low(tmp_path):
     m = run_scenario(scenario, tmp_path / "rt", progress=False).metrics
     assert 0.15 < m["reaction_time_s"] < 0.3  # from 0.05 s; the paper's optimum is 0.2 s
     assert m["load_success"] > 0.6
+
+
+def test_lambda_is_chosen_by_reaching_trials(tmp_path):
+    scenario = load_scenario(SCENARIOS / "train-lambda.toml", [
+        "duration=230.0", "controller.learn_reaction_time=false",
+        "controller.reaction_time_ms=200", "controller.velocity_scales=[0.75, 1.0]",
+        "controller.lambda_trials=3", "controller.load=false", "controller.velocity_scale=0.75"])
+    m = run_scenario(scenario, tmp_path / "lambda", progress=False).metrics
+    # at λ = 0.75 the hand's top speed (0.6 m/s) only equals the train's: it never catches up
+    assert m["misses_lambda_0.75"] == 3 and m["misses_lambda_1"] < 3
+    assert m["grasp_time_s_lambda_1"] < 10.0
+    assert m["velocity_scale"] == 1.0  # chosen, against the initial 0.75

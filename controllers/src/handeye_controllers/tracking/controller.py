@@ -18,8 +18,9 @@ Phases (seed 002, sections 2-3):
    object.
 
 With ``learn_reaction_time = true`` the first part of tracking learns RT by stochastic
-optimisation (:mod:`~handeye_controllers.tracking.reaction_time`, section 3.2) before any
-object is dropped.
+optimisation (:mod:`~handeye_controllers.tracking.reaction_time`, section 3.2); then, with
+``velocity_scales``, reaching trials from random places choose λ
+(:mod:`~handeye_controllers.tracking.velocity`, section 3.3); only then are objects dropped.
 
 Uses only the ``Robot`` (position set-points x1, x2, φ) and ``Camera`` interfaces and the
 vision pipeline.
@@ -39,6 +40,7 @@ from handeye_controllers.tracking.singer import (
     RawTracker,
     SingerTracker,
 )
+from handeye_controllers.tracking.velocity import VelocityScaleSearch
 from handeye_controllers.vision import find_blob
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
@@ -47,6 +49,7 @@ from handeye_hal.types import (
     Command,
     CommandMode,
     JointCommand,
+    JointState,
     Observation,
     Reference,
     RigDescription,
@@ -98,6 +101,18 @@ class KalmanTrackingController(Controller):
         Comparisons, images per trial and trials per RT of the search.
     rt_perturbation : float
         Standard deviation of the search's perturbations [s].
+    velocity_scales : sequence of float
+        Candidate λ to choose from by reaching trials; empty: keep ``velocity_scale``.
+    lambda_trials : int
+        Reaching trials per candidate λ.
+    alpha : float
+        Weight of the mean grasping time in J = α·T̄grasp + λ [1/s].
+    grasp_tolerance : float
+        Hand–target distance that counts as grasped [m] ...
+    grasp_frames : int
+        ... in this many consecutive images.
+    trial_timeout : float
+        Longest reaching trial [s].
     """
 
     requires = frozenset({"robot", "camera"})
@@ -111,7 +126,9 @@ class KalmanTrackingController(Controller):
                  match_frames: int = 4, max_acceleration: float = 0.5,
                  reload_time: float = 1.0, learn_reaction_time: bool = False,
                  rt_rounds: int = 20, rt_images: int = 30, rt_repeats: int = 4,
-                 rt_perturbation: float = 0.05) -> None:
+                 rt_perturbation: float = 0.05, velocity_scales: tuple[float, ...] = (),
+                 lambda_trials: int = 10, alpha: float = 1.0, grasp_tolerance: float = 0.02,
+                 grasp_frames: int = 4, trial_timeout: float = 10.0) -> None:
         if load:
             self.requires = self.requires | {"gripper"}
         super().__init__(rig)
@@ -143,6 +160,17 @@ class KalmanTrackingController(Controller):
                               f"rt_perturbation > 0 s, got {rt_rounds}, {rt_images}, "
                               f"{rt_repeats}, {rt_perturbation}", path="rt_rounds")
         self.learn_reaction_time = learn_reaction_time
+        try:
+            if velocity_scales:
+                VelocityScaleSearch(velocity_scales, trials=lambda_trials, alpha=alpha,
+                                    timeout=trial_timeout)
+        except ValueError as exc:
+            raise ConfigError(f"{exc}, got velocity_scales={list(velocity_scales)}, "
+                              f"lambda_trials={lambda_trials}, alpha={alpha}, "
+                              f"trial_timeout={trial_timeout}", path="velocity_scales") from exc
+        self.velocity_scales, self.lambda_trials = tuple(velocity_scales), lambda_trials
+        self.alpha, self.trial_timeout = alpha, trial_timeout
+        self.grasp_tolerance, self.grasp_frames = grasp_tolerance, grasp_frames
         self.rt_rounds, self.rt_images, self.rt_repeats = rt_rounds, rt_images, rt_repeats
         self.rt_perturbation = rt_perturbation
         self.frame_period = rig.camera.frame_period
@@ -169,6 +197,12 @@ class KalmanTrackingController(Controller):
         self._predicted_pixel: FloatArray | None = None
         self._matched = 0
         self._tracked_frames = 0
+        self.lambda_search = VelocityScaleSearch(
+            self.velocity_scales, trials=self.lambda_trials, alpha=self.alpha,
+            timeout=self.trial_timeout) if self.velocity_scales else None
+        self._trial_start: float | None = None
+        self._start_goal: FloatArray | None = None
+        self._grasped = 0
         self.rt_search = ReactionTimeSearch(
             self.reaction_time, rng, perturbation=self.rt_perturbation, rounds=self.rt_rounds,
             images=self.rt_images, repeats=self.rt_repeats) if self.learn_reaction_time else None
@@ -179,7 +213,9 @@ class KalmanTrackingController(Controller):
             "cv_pred_x", "cv_pred_y", "raw_x", "raw_y", "frame_t")}
         self._diag.update(phase=0.0, validating=0.0, visible=0.0,
                           reaction_time=self.reaction_time, releases=0.0, match_error=math.nan,
-                          acceleration=math.nan)
+                          acceleration=math.nan, velocity_scale=self.scale,
+                          trial_end=0.0, trial_scale=math.nan, grasp_time=math.nan,
+                          reaching=0.0)
 
     # -- phases ---------------------------------------------------------------------------
     def step(self, observation: Observation, reference: Reference) -> Command:
@@ -257,8 +293,19 @@ class KalmanTrackingController(Controller):
                     self._diag[f"{name}_est_x"], self._diag[f"{name}_est_y"] = est
                     self._diag[f"{name}_pred_x"], self._diag[f"{name}_pred_y"] = pred
             self._diag["frame_t"] = frame.t
-            if self.load and (self.rt_search is None or self.rt_search.done):
-                self._count_match(joints.q[:2], joints.t - frame.t)
+            error = self._match_error(joints.q[:2], joints.t - frame.t)
+            if self.load and self._learned():
+                self._count_match(error)
+        else:
+            error = None
+        self._diag["trial_end"] = 0.0
+        self._diag["reaching"] = 0.0
+        if self.lambda_search is not None and not self.lambda_search.done and (
+                self.rt_search is None or self.rt_search.done):
+            self._diag["reaching"] = 1.0
+            command = self._lambda_trial(joints, error if self._diag["visible"] else None)
+            if command is not None:
+                return command
         target = np.array([self._diag["singer_pred_x"], self._diag["singer_pred_y"]])
         if not np.all(np.isfinite(target)):
             return Command()
@@ -279,14 +326,56 @@ class KalmanTrackingController(Controller):
         elif self._tracked_frames > self.rt_search.images:  # the hand has caught up
             self.rt_search.record(float(np.linalg.norm(hand - z)))
 
-    def _count_match(self, hand: FloatArray, since_frame: float) -> None:
-        """After a new frame: is the hand where the waggon is now, and is it not turning?"""
+    def _learned(self) -> bool:
+        return all(search is None or search.done for search in (self.rt_search,
+                                                                 self.lambda_search))
+
+    def _match_error(self, hand: FloatArray, since_frame: float) -> float:
+        """After a new frame: the hand's distance from where the target is now [m]."""
         singer = self.trackers["singer"]
         assert isinstance(singer, SingerTracker)
         error = float(np.linalg.norm(hand - singer.predict(since_frame)))
-        acceleration = float(np.linalg.norm(singer.acceleration))
-        calm = acceleration < self.max_acceleration
-        self._diag.update(match_error=error, acceleration=acceleration)
+        self._diag.update(match_error=error,
+                          acceleration=float(np.linalg.norm(singer.acceleration)))
+        return error
+
+    def _lambda_trial(self, joints: JointState, error: float | None) -> Command | None:
+        """Reaching trials for λ: go to a random start, then track until grasped.
+
+        Returns the command while repositioning, None while a trial tracks.
+        """
+        search = self.lambda_search
+        assert search is not None
+        if self._trial_start is None:
+            if self._start_goal is None:
+                self._start_goal = self._rng.uniform(self._low, self._high)
+                self._sent_at = joints.t
+                return Command(joints=self._set_point(joints.q, self._start_goal))
+            if np.any(joints.dq) or joints.t - self._sent_at < 2 * self.rig.control_period:
+                return Command()
+            self._start_goal, self._trial_start, self._grasped = None, joints.t, 0
+            self.planner = BoundedPlanner(joints.q[:2], scale=search.current, v_ref=self.v_ref,
+                                          a_ref=self.a_ref)
+            self._diag["velocity_scale"] = search.current
+            return None
+        if error is not None:
+            self._grasped = self._grasped + 1 if error < self.grasp_tolerance else 0
+        elapsed = joints.t - self._trial_start
+        if self._grasped >= self.grasp_frames or elapsed > search.timeout:
+            grasped = self._grasped >= self.grasp_frames
+            self._diag.update(trial_end=1.0, trial_scale=search.current,
+                              grasp_time=elapsed if grasped else math.nan)
+            search.record(elapsed if grasped else None)
+            self._trial_start = None
+            if search.done:
+                self.planner = BoundedPlanner(joints.q[:2], scale=search.best,
+                                              v_ref=self.v_ref, a_ref=self.a_ref)
+                self._diag["velocity_scale"] = search.best
+        return None
+
+    def _count_match(self, error: float) -> None:
+        """After a new frame: is the hand where the waggon is now, and is it not turning?"""
+        calm = self._diag["acceleration"] < self.max_acceleration
         visible = self._diag["visible"] > 0
         self._matched = self._matched + 1 if visible and calm and \
             error < self.match_tolerance else 0

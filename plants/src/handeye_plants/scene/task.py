@@ -76,8 +76,11 @@ class TrainTrackingTask(Task):
             out[f"estimation_rmse_m_{name}"] = _rms(est - seen)
             out[f"prediction_rmse_m_{name}"] = _rms((pred - ahead)[ahead_ok])
         in_track = tracking & (t >= start)
+        if "ctrl.reaching" in log:  # not the reaching trials for λ, which start far away
+            in_track &= log["ctrl.reaching"] == 0
         out["tracking_error_m"] = _rms(hand[in_track] - np.column_stack(
             [truth_x[in_track], truth_y[in_track]]))
+        out.update(_lambda_trials(log))
         if "truth.drops" in log and log["truth.drops"][-1] > 0:
             drops, hits = log["truth.drops"][-1], log["truth.drops_in"][-1]
             out.update(drops=float(drops), drops_in=float(hits), load_success=float(hits / drops))
@@ -99,6 +102,21 @@ class TrainTrackingTask(Task):
                        ("hand", log["truth.end_effector.1"][tracking])]),
             ("reaction time [s]", [("RT in use", log["ctrl.reaction_time"][tracking])])],
             title="tracking the waggon (cf. seed 002, figure 4)")]
+
+
+def _lambda_trials(log: Mapping[str, FloatArray]) -> dict[str, float]:
+    """Mean grasping time and misses of each λ tried, and the λ in use at the end."""
+    if "ctrl.trial_end" not in log or not np.any(log["ctrl.trial_end"] > 0):
+        return {}
+    ends = log["ctrl.trial_end"] > 0
+    scales, times = log["ctrl.trial_scale"][ends], log["ctrl.grasp_time"][ends]
+    out = {"velocity_scale": float(log["ctrl.velocity_scale"][-1])}
+    for scale in np.unique(scales):
+        mine = times[scales == scale]
+        out[f"grasp_time_s_lambda_{scale:g}"] = float(np.nanmean(mine)) if np.isfinite(
+            mine).any() else math.nan
+        out[f"misses_lambda_{scale:g}"] = float(np.sum(~np.isfinite(mine)))
+    return out
 
 
 def _rms(errors: FloatArray) -> float:
