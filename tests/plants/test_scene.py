@@ -99,7 +99,7 @@ def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
     scenario = load_scenario(SCENARIOS / "train-loading.toml", ["duration=170.0"])
     m = run_scenario(scenario, tmp_path / "load", progress=False).metrics
     assert m["drops"] >= 5
-    assert m["load_success"] > 0.6
+    assert m["load_success_rate"] > 0.6
     strict = load_scenario(SCENARIOS / "train-loading.toml",
                            ["duration=170.0", "controller.match_tolerance_mm=0.1"])
     m = run_scenario(strict, tmp_path / "strict", progress=False).metrics
@@ -110,7 +110,7 @@ def test_the_reaction_time_is_learned_from_far_too_low(tmp_path):
     scenario = load_scenario(SCENARIOS / "train-learn-rt.toml")
     m = run_scenario(scenario, tmp_path / "rt", progress=False).metrics
     assert 0.15 < m["reaction_time_s"] < 0.3  # from 0.05 s; the paper's optimum is 0.2 s
-    assert m["load_success"] > 0.6
+    assert m["load_success_rate"] > 0.6
 
 
 def test_lambda_is_chosen_by_reaching_trials(tmp_path):
@@ -122,4 +122,14 @@ def test_lambda_is_chosen_by_reaching_trials(tmp_path):
     # at λ = 0.75 the hand's top speed (0.6 m/s) only equals the train's: it never catches up
     assert m["misses_lambda_0.75"] == 3 and m["misses_lambda_1"] < 3
     assert m["grasp_time_s_lambda_1"] < 10.0
-    assert m["velocity_scale"] == 1.0  # chosen, against the initial 0.75
+    assert m["lambda_opt"] == 1.0  # chosen, against the initial 0.75
+
+
+def test_the_reaction_time_is_learned_for_each_lambda(tmp_path):
+    scenario = load_scenario(SCENARIOS / "learn-reaction-time.toml", [
+        "duration=300.0", "controller.velocity_scales=[1.0, 1.5]", "controller.rt_rounds=3",
+        "controller.rt_repeats=2", "controller.lambda_trials=2"])
+    m = run_scenario(scenario, tmp_path / "rt-lambda", progress=False).metrics
+    assert 0.1 < m["rt_s_at_lambda_1"] < 0.35 and 0.0 <= m["rt_s_at_lambda_1.5"] < 0.35
+    assert m["lambda_opt"] in (1.0, 1.5)
+    assert m["misses_lambda_1"] + m["misses_lambda_1.5"] < 4

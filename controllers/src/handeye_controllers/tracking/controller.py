@@ -96,7 +96,8 @@ class KalmanTrackingController(Controller):
     reload_time : float
         Time from a release to switching the magnet on again [s].
     learn_reaction_time : bool
-        Learn RT while tracking, starting from ``reaction_time``.
+        Learn RT while tracking, starting from ``reaction_time``; with ``velocity_scales``,
+        again for each candidate λ before its trials (the RT depends on λ).
     rt_rounds, rt_images, rt_repeats : int
         Comparisons, images per trial and trials per RT of the search.
     rt_perturbation : float
@@ -206,6 +207,8 @@ class KalmanTrackingController(Controller):
         self.rt_search = ReactionTimeSearch(
             self.reaction_time, rng, perturbation=self.rt_perturbation, rounds=self.rt_rounds,
             images=self.rt_images, repeats=self.rt_repeats) if self.learn_reaction_time else None
+        self.rt_table: dict[float, float] = {}  # λ -> learned RT [s]
+        self._rt_for = self.scale  # the λ the running RT search is for
         self._released_at: float | None = None
         self._diag = {k: math.nan for k in (
             "lamp_map_x", "lamp_map_y", "lamp_linear_x", "lamp_linear_y", "singer_est_x",
@@ -215,7 +218,7 @@ class KalmanTrackingController(Controller):
                           reaction_time=self.reaction_time, releases=0.0, match_error=math.nan,
                           acceleration=math.nan, velocity_scale=self.scale,
                           trial_end=0.0, trial_scale=math.nan, grasp_time=math.nan,
-                          reaching=0.0)
+                          reaching=0.0, rt_scale=self.scale, rt_end=0.0, rt_learned=math.nan)
 
     # -- phases ---------------------------------------------------------------------------
     def step(self, observation: Observation, reference: Reference) -> Command:
@@ -300,6 +303,7 @@ class KalmanTrackingController(Controller):
             error = None
         self._diag["trial_end"] = 0.0
         self._diag["reaching"] = 0.0
+        self._relearn_reaction_time(joints.q)
         if self.lambda_search is not None and not self.lambda_search.done and (
                 self.rt_search is None or self.rt_search.done):
             self._diag["reaching"] = 1.0
@@ -314,17 +318,40 @@ class KalmanTrackingController(Controller):
                        gripper_active=self._magnet(joints.t) if self.load else None)
 
     def _reaction_time(self) -> float:
-        return self.reaction_time if self.rt_search is None else self.rt_search.current
+        if self.rt_search is None:
+            return self.reaction_time
+        if not self.rt_search.done:
+            return self.rt_search.current
+        return self.rt_table.get(self._diag["velocity_scale"], self.rt_search.best)
+
+    def _relearn_reaction_time(self, q: FloatArray) -> None:
+        """Between λ trials: learn the RT for the next candidate λ first (figure 8)."""
+        search = self.lambda_search
+        if (search is None or search.done or self.rt_search is None or not self.rt_search.done
+                or search.current in self.rt_table or self._trial_start is not None
+                or self._start_goal is not None):
+            return
+        scale = search.current
+        self.planner = BoundedPlanner(q[:2], scale=scale, v_ref=self.v_ref, a_ref=self.a_ref)
+        self.rt_search = ReactionTimeSearch(
+            self.rt_search.best, self._rng, perturbation=self.rt_perturbation,
+            rounds=self.rt_rounds, images=self.rt_images, repeats=self.rt_repeats)
+        self._rt_for, self._tracked_frames = scale, 0
+        self._diag.update(velocity_scale=scale, rt_scale=scale)
 
     def _learn_reaction_time(self, hand: FloatArray, z: FloatArray | None) -> None:
         """Score the RT in use by the hand's distance from the target seen in this image."""
         self._tracked_frames += 1
+        self._diag["rt_end"] = 0.0
         if self.rt_search is None or self.rt_search.done:
             return
         if z is None:
             self.rt_search.restart_trial()
         elif self._tracked_frames > self.rt_search.images:  # the hand has caught up
             self.rt_search.record(float(np.linalg.norm(hand - z)))
+            if self.rt_search.done:
+                self.rt_table[self._rt_for] = self.rt_search.best
+                self._diag.update(rt_end=1.0, rt_learned=self.rt_search.best)
 
     def _learned(self) -> bool:
         return all(search is None or search.done for search in (self.rt_search,

@@ -83,7 +83,8 @@ class TrainTrackingTask(Task):
         out.update(_lambda_trials(log))
         if "truth.drops" in log and log["truth.drops"][-1] > 0:
             drops, hits = log["truth.drops"][-1], log["truth.drops_in"][-1]
-            out.update(drops=float(drops), drops_in=float(hits), load_success=float(hits / drops))
+            out.update(drops=float(drops), drops_in=float(hits),
+                       load_success_rate=float(hits / drops))
         return out
 
     def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
@@ -105,17 +106,25 @@ class TrainTrackingTask(Task):
 
 
 def _lambda_trials(log: Mapping[str, FloatArray]) -> dict[str, float]:
-    """Mean grasping time and misses of each λ tried, and the λ in use at the end."""
+    """RT learned for each λ, mean grasping time and misses of each λ tried, the λ chosen."""
+    out: dict[str, float] = {}
+    if "ctrl.rt_end" in log:
+        ends = log["ctrl.rt_end"] > 0
+        for scale, rt in zip(log["ctrl.rt_scale"][ends], log["ctrl.rt_learned"][ends],
+                             strict=True):
+            out[f"rt_s_at_lambda_{scale:g}"] = float(rt)
     if "ctrl.trial_end" not in log or not np.any(log["ctrl.trial_end"] > 0):
-        return {}
+        return out
     ends = log["ctrl.trial_end"] > 0
     scales, times = log["ctrl.trial_scale"][ends], log["ctrl.grasp_time"][ends]
-    out = {"velocity_scale": float(log["ctrl.velocity_scale"][-1])}
+    out["lambda_opt"] = chosen = float(log["ctrl.velocity_scale"][-1])
     for scale in np.unique(scales):
         mine = times[scales == scale]
-        out[f"grasp_time_s_lambda_{scale:g}"] = float(np.nanmean(mine)) if np.isfinite(
-            mine).any() else math.nan
+        mean = float(np.nanmean(mine)) if np.isfinite(mine).any() else math.nan
+        out[f"grasp_time_s_lambda_{scale:g}"] = mean
         out[f"misses_lambda_{scale:g}"] = float(np.sum(~np.isfinite(mine)))
+        if scale == chosen:
+            out["mean_grasp_time_s"] = mean
     return out
 
 
