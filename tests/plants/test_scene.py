@@ -96,12 +96,13 @@ def test_tracking_run_calibrates_and_tracks(tmp_path):
 
 
 def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
-    scenario = load_scenario(SCENARIOS / "train-loading.toml", ["duration=170.0"])
+    scenario = load_scenario(SCENARIOS / "waggon-loading.toml")
     m = run_scenario(scenario, tmp_path / "load", progress=False).metrics
-    assert m["drops"] >= 5
-    assert m["load_success_rate"] > 0.6
-    strict = load_scenario(SCENARIOS / "train-loading.toml",
-                           ["duration=170.0", "controller.match_tolerance_mm=0.1"])
+    assert m["drops"] >= 50
+    assert m["load_success_rate"] > 0.6 and m["load_success_rate_at_0.6"] > 0.6
+    assert {f"load_success_rate_at_{v}" for v in (0.2, 0.4, 0.5)} <= m.keys()
+    strict = load_scenario(SCENARIOS / "waggon-loading.toml",
+                           ["controller.match_tolerance_mm=0.1"])
     m = run_scenario(strict, tmp_path / "strict", progress=False).metrics
     assert "drops" not in m  # never matched closely enough: the magnet keeps its object
 
@@ -133,3 +134,14 @@ def test_the_reaction_time_is_learned_for_each_lambda(tmp_path):
     assert 0.1 < m["rt_s_at_lambda_1"] < 0.35 and 0.0 <= m["rt_s_at_lambda_1.5"] < 0.35
     assert m["lambda_opt"] in (1.0, 1.5)
     assert m["misses_lambda_1"] + m["misses_lambda_1.5"] < 4
+
+
+def test_loading_is_scored_per_train_speed():
+    from handeye_plants.scene.task import _loading_by_speed
+
+    log = {"truth.top_speed": np.array([0.2, 0.2, 0.2, 0.6, 0.6, 0.6]),
+           "truth.drops": np.array([0, 1, 2, 2, 3, 5.0]),
+           "truth.drops_in": np.array([0, 1, 1, 1, 2, 4.0])}
+    out = _loading_by_speed(log)
+    assert out["load_success_rate_at_0.2"] == 0.5 and out["drops_at_speed_0.2"] == 2
+    assert out["load_success_rate_at_0.6"] == 1.0 and out["drops_at_speed_0.6"] == 3

@@ -232,6 +232,7 @@ class TrainScenePlant(Plant):
         return {"train": self.track.position(self.s),
                 "train_velocity": speed * np.array([math.cos(heading), math.sin(heading)]),
                 "end_effector": self.arm.q[:2].copy(),
+                "top_speed": np.array([self.track.top_speed]),
                 "drops": np.array([float(len(self.drops))]),
                 "drops_in": np.array([float(sum(self.drops))])}
 

@@ -9,6 +9,7 @@ second-order model's error about 7× larger), and how far the hand stays from th
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from pathlib import Path
@@ -81,6 +82,7 @@ class TrainTrackingTask(Task):
         out["tracking_error_m"] = _rms(hand[in_track] - np.column_stack(
             [truth_x[in_track], truth_y[in_track]]))
         out.update(_lambda_trials(log))
+        out.update(_loading_by_speed(log))
         if "truth.drops" in log and log["truth.drops"][-1] > 0:
             drops, hits = log["truth.drops"][-1], log["truth.drops_in"][-1]
             out.update(drops=float(drops), drops_in=float(hits),
@@ -125,6 +127,28 @@ def _lambda_trials(log: Mapping[str, FloatArray]) -> dict[str, float]:
         out[f"misses_lambda_{scale:g}"] = float(np.sum(~np.isfinite(mine)))
         if scale == chosen:
             out["mean_grasp_time_s"] = mean
+    return out
+
+
+def _loading_by_speed(log: Mapping[str, FloatArray]) -> dict[str, float]:
+    """Share of the objects that landed in the waggon at each top speed of the train."""
+    if "truth.top_speed" not in log or "truth.drops" not in log:
+        return {}
+    speed, drops, hits = log["truth.top_speed"], log["truth.drops"], log["truth.drops_in"]
+    if len(np.unique(speed)) < 2:
+        return {}
+    out: dict[str, float] = {}
+    changes = np.r_[0, np.flatnonzero(np.diff(speed)) + 1, len(speed)]
+    for start, stop in itertools.pairwise(changes):
+        n = drops[stop - 1] - (drops[start - 1] if start else 0.0)
+        k = hits[stop - 1] - (hits[start - 1] if start else 0.0)
+        if n > 0:
+            key = f"{speed[start]:g}"
+            out[f"drops_at_speed_{key}"] = out.get(f"drops_at_speed_{key}", 0.0) + float(n)
+            out[f"drops_in_at_speed_{key}"] = out.get(f"drops_in_at_speed_{key}", 0.0) + float(k)
+    for key in [k.removeprefix("drops_at_speed_") for k in out if k.startswith("drops_at")]:
+        out[f"load_success_rate_at_{key}"] = (out[f"drops_in_at_speed_{key}"]
+                                              / out[f"drops_at_speed_{key}"])
     return out
 
 

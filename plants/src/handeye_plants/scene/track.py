@@ -38,6 +38,7 @@ class Track:
 
     def __init__(self, speed: float, normal_acceleration: float,
                  tangential_acceleration: float = 0.5, samples: int = 4000) -> None:
+        self.top_speed = speed
         points = np.vstack([CONTROL_POINTS, CONTROL_POINTS[:1]])
         u = np.arange(len(points), dtype=float)
         self._spline = CubicSpline(u, points, bc_type="periodic")
