@@ -28,7 +28,7 @@ from handeye_hal.types import (
 )
 from handeye_plants.oscar import camera as lens
 from handeye_plants.oscar.kinematics import forward_kinematics, tool_pose
-from handeye_plants.oscar.trajectory import INTERRUPT, TrajectoryGenerator
+from handeye_plants.oscar.trajectory import InterruptClock, TrajectoryGenerator
 from handeye_plants.rng_state import rng_from_words, rng_words
 
 __all__ = ["OscarPlant"]
@@ -149,7 +149,7 @@ class OscarPlant(Plant):
     # -- the Plant interface ------------------------------------------------------------
     @property
     def time(self) -> float:
-        return self._ticks * INTERRUPT + self._remainder
+        return self._clock.time
 
     @property
     def devices(self) -> DeviceSet:
@@ -161,37 +161,29 @@ class OscarPlant(Plant):
                                               self.accel_time)
         self._error = np.zeros(3)
         self._error5 = 0.0
-        self._ticks, self._remainder = 0, 0.0
+        self._clock = InterruptClock()
         self.object = np.array([0.8, 0.0])
         self.object_radius = self.initial_radius
         self.camera_rotation = 0.0
         self._frame: Frame | None = None
 
     def step(self, dt: float) -> None:
-        if not dt > 0:
-            raise ValueError(f"dt must be > 0 s, got {dt}")
-        total = self._remainder + dt
-        ticks = math.floor(total / INTERRUPT + 1e-9)
-        for _ in range(ticks):
+        for _ in range(self._clock.advance(dt)):
             self.trajectory.tick()
-        self._ticks += ticks
-        self._remainder = total - ticks * INTERRUPT
 
     def get_state(self) -> dict[str, FloatArray]:
-        g = self.trajectory
-        return {"q": g.q.copy(), "dq": g.dq.copy(), "target": g.target.copy(),
+        return {**self.trajectory.get_state(),
                 "error": np.r_[self._error, self._error5], "object": self.object.copy(),
                 "scene": np.array([self.object_radius, self.camera_rotation]),
-                "time": np.array([self._ticks, self._remainder]),
+                "time": self._clock.get_state(),
                 "rng": rng_words(self._rng)}
 
     def set_state(self, state: Mapping[str, FloatArray]) -> None:
-        g = self.trajectory
-        g.q, g.dq, g.target = (np.array(state[k], dtype=float) for k in ("q", "dq", "target"))
+        self.trajectory.set_state(state)
         self._error, self._error5 = np.array(state["error"][:3]), float(state["error"][3])
         self.object = np.array(state["object"], dtype=float)
         self.object_radius, self.camera_rotation = (float(x) for x in state["scene"])
-        self._ticks, self._remainder = int(state["time"][0]), float(state["time"][1])
+        self._clock.set_state(state["time"])
         self._rng = rng_from_words(state["rng"])
         self._frame = None
 

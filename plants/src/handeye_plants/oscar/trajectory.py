@@ -8,14 +8,49 @@ continues from the current position and velocity (interruptible set-points, figu
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
+
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
 
-__all__ = ["INTERRUPT", "TrajectoryGenerator"]
+__all__ = ["INTERRUPT", "InterruptClock", "TrajectoryGenerator"]
 
 INTERRUPT = 0.0125
 """Interrupt period of the trajectory controller [s]."""
+
+
+class InterruptClock:
+    """Counts the 12.5 ms interrupts that fall into steps of any length.
+
+    A plant stepped by ``dt`` runs ``advance(dt)`` interrupts and carries the rest of ``dt``
+    over to the next step, so its time is exact for any control period.
+    """
+
+    def __init__(self) -> None:
+        self.ticks, self.remainder = 0, 0.0
+
+    @property
+    def time(self) -> float:
+        """[s]"""
+        return self.ticks * INTERRUPT + self.remainder
+
+    def advance(self, dt: float) -> int:
+        """Add ``dt`` [s]; return the number of interrupts now due."""
+        if not dt > 0:
+            raise ValueError(f"dt must be > 0 s, got {dt}")
+        total = self.remainder + dt
+        ticks = math.floor(total / INTERRUPT + 1e-9)
+        self.ticks += ticks
+        self.remainder = total - ticks * INTERRUPT
+        return ticks
+
+    def get_state(self) -> FloatArray:
+        return np.array([self.ticks, self.remainder])
+
+    def set_state(self, state: FloatArray) -> None:
+        self.ticks, self.remainder = int(state[0]), float(state[1])
 
 
 class TrajectoryGenerator:
@@ -35,6 +70,14 @@ class TrajectoryGenerator:
         self.target = self.q.copy()
         self.max_velocity = np.asarray(max_velocity, dtype=float)
         self.acceleration = self.max_velocity / accel_time
+
+    def get_state(self) -> dict[str, FloatArray]:
+        """Positions, velocities and set-points, for a plant's snapshot."""
+        return {"q": self.q.copy(), "dq": self.dq.copy(), "target": self.target.copy()}
+
+    def set_state(self, state: Mapping[str, FloatArray]) -> None:
+        self.q, self.dq, self.target = (np.array(state[k], dtype=float)
+                                        for k in ("q", "dq", "target"))
 
     def set_target(self, target: FloatArray) -> None:
         """Move to ``target`` [rad] from wherever the joints are now."""

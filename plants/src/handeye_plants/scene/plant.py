@@ -31,7 +31,7 @@ from handeye_hal.types import (
     JointLimits,
     JointState,
 )
-from handeye_plants.oscar.trajectory import INTERRUPT, TrajectoryGenerator
+from handeye_plants.oscar.trajectory import INTERRUPT, InterruptClock, TrajectoryGenerator
 from handeye_plants.rng_state import rng_from_words, rng_words
 from handeye_plants.scene.track import Track
 
@@ -178,7 +178,7 @@ class TrainScenePlant(Plant):
     # -- the Plant interface ------------------------------------------------------------
     @property
     def time(self) -> float:
-        return self._ticks * INTERRUPT + self._remainder
+        return self._clock.time
 
     @property
     def devices(self) -> DeviceSet:
@@ -193,34 +193,26 @@ class TrainScenePlant(Plant):
         self.arm = TrajectoryGenerator(np.array([1.5, 1.0, 0.0]),
                                        np.array([self.max_speed, self.max_speed, math.pi]),
                                        self.accel_time)
-        self._ticks, self._remainder = 0, 0.0
+        self._clock = InterruptClock()
         self.holding = True
         self.drops: list[bool] = []
         self._frame: Frame | None = None
 
     def step(self, dt: float) -> None:
-        if not dt > 0:
-            raise ValueError(f"dt must be > 0 s, got {dt}")
-        total = self._remainder + dt
-        ticks = math.floor(total / INTERRUPT + 1e-9)
-        for _ in range(ticks):
+        for _ in range(self._clock.advance(dt)):
             self.arm.tick()
             self.s = self.track.advance(self.s, INTERRUPT, substeps=1)
-        self._ticks += ticks
-        self._remainder = total - ticks * INTERRUPT
 
     def get_state(self) -> dict[str, FloatArray]:
-        g = self.arm
-        return {"q": g.q.copy(), "dq": g.dq.copy(), "target": g.target.copy(),
-                "train": np.array([self.s]), "time": np.array([self._ticks, self._remainder]),
+        return {**self.arm.get_state(),
+                "train": np.array([self.s]), "time": self._clock.get_state(),
                 "flags": np.array([self.lamp, self.train_visible, self.holding], dtype=float),
                 "drops": np.array(self.drops, dtype=float), "rng": rng_words(self._rng)}
 
     def set_state(self, state: Mapping[str, FloatArray]) -> None:
-        g = self.arm
-        g.q, g.dq, g.target = (np.array(state[k], dtype=float) for k in ("q", "dq", "target"))
+        self.arm.set_state(state)
         self.s = float(state["train"][0])
-        self._ticks, self._remainder = int(state["time"][0]), float(state["time"][1])
+        self._clock.set_state(state["time"])
         self.lamp, self.train_visible, self.holding = (bool(x) for x in state["flags"])
         self.drops = [bool(x) for x in state["drops"]]
         self._rng = rng_from_words(state["rng"])
