@@ -45,3 +45,27 @@ def test_settle_images_are_not_scored():
 def test_bad_options_are_refused():
     with pytest.raises(ValueError):
         ReactionTimeSearch(0.2, np.random.default_rng(0), perturbation=0.0)
+
+
+def test_a_lost_target_forgets_only_the_trial_in_progress():
+    search = ReactionTimeSearch(0.2, np.random.default_rng(0), rounds=1, images=2, repeats=2,
+                                settle=0)
+    search.record(0.01)
+    search.record(0.01)  # the first trial: 0.02
+    search.record(5.0)
+    assert search.trial_running
+    search.restart_trial()  # the second trial was cut short
+    assert not search.trial_running
+    search.record(0.03)
+    search.record(0.03)  # the second trial again: 0.06
+    assert search.best_cost == pytest.approx(0.04)
+
+
+def test_the_perturbation_shrinks_each_round():
+    search = ReactionTimeSearch(0.2, np.random.default_rng(0), perturbation=0.05, rounds=3,
+                                images=1, repeats=1, settle=0, shrink=0.5)
+    while not search.done:
+        search.record(0.01)
+    assert search.perturbation == pytest.approx(0.05 * 0.5**3)
+    with pytest.raises(ValueError):
+        ReactionTimeSearch(0.2, np.random.default_rng(0), shrink=0.0)
