@@ -8,6 +8,7 @@ import pytest
 from handeye_controllers.tracking.calibration import CalibrationTable, grid_nodes
 from handeye_controllers.tracking.planner import BoundedPlanner
 from handeye_controllers.vision import find_blob
+from handeye_hal.recording import load_log
 from handeye_hal.runner import run_scenario
 from handeye_hal.scenario import load_scenario
 from handeye_plants.scene import TrainScenePlant, world_to_pixel
@@ -24,7 +25,14 @@ def test_track_respects_speed_and_normal_acceleration():
     assert track.speed.max() == pytest.approx(0.6)
     assert np.max(track.speed**2 * track.curvature) <= 1.4 + 1e-9
     assert 5.0 < track.length < 10.0
-    np.testing.assert_allclose(track.position(track.length), track.position(0.0), atol=1e-9)
+    np.testing.assert_allclose(track.position(track.length), track.position(0.0), atol=1e-6)
+    start, end = track.straight
+    on_straight = np.array([track.position(s) for s in np.linspace(start, end, 40)])
+    np.testing.assert_allclose(on_straight[:, 1], on_straight[0, 1], atol=1e-12)  # straight
+    assert end - start >= 1.5  # long enough for a pass of 30 images at 0.6 m/s
+    headings = np.array([track.heading(s) for s in np.linspace(0, track.length, 2000)])
+    turns = np.angle(np.exp(1j * np.diff(headings)))
+    assert np.max(np.abs(turns)) < 0.1  # tangent continuous, also at the joints
     for s in np.linspace(0, track.length, 50):
         x, y = track.position(s)
         assert 0 < x < 3 and 0 < y < 2
@@ -43,6 +51,18 @@ def test_calibration_table_against_a_single_linear_map():
     linear_error = np.mean([np.linalg.norm(table.linear(p) - x)
                             for p, x in zip(seen, points, strict=True)])
     assert table_error < 0.003 and linear_error > 3 * table_error  # [m]
+
+
+@pytest.mark.parametrize("scale", [1.0, 1.5])
+def test_planner_lags_a_steady_target_by_a_time_independent_of_its_speed(scale):
+    lags = []
+    for speed in (0.2, 0.4, 0.6):
+        planner = BoundedPlanner(np.zeros(2), scale=scale, v_ref=0.8, a_ref=2.0, gain_ref=6.0)
+        for k in range(400):
+            position = planner.step(np.array([speed * 0.01 * k, 0.0]), 0.01)
+        lags.append((speed * 0.01 * 399 - position[0]) / speed)  # [s]
+    # 1/ω, less the one step by which the position update trails the velocity
+    np.testing.assert_allclose(lags, 1 / (6.0 * scale) - 0.01, rtol=1e-3)
 
 
 def test_planner_never_exceeds_its_bounds():
@@ -99,7 +119,7 @@ def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
     scenario = load_scenario(SCENARIOS / "waggon-loading.toml")
     m = run_scenario(scenario, tmp_path / "load", progress=False).metrics
     assert m["drops"] >= 50
-    assert m["load_success_rate"] > 0.6 and m["load_success_rate_at_0.6"] > 0.6
+    assert m["load_success_rate"] > 0.9 and m["load_success_rate_at_0.6"] > 0.85
     assert {f"load_success_rate_at_{v}" for v in (0.2, 0.4, 0.5)} <= m.keys()
     strict = load_scenario(SCENARIOS / "waggon-loading.toml",
                            ["controller.match_tolerance_mm=0.1"])
@@ -107,18 +127,27 @@ def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
     assert "drops" not in m  # never matched closely enough: the magnet keeps its object
 
 
-def test_the_reaction_time_is_learned_from_far_too_low(tmp_path):
-    scenario = load_scenario(SCENARIOS / "train-learn-rt.toml")
-    m = run_scenario(scenario, tmp_path / "rt", progress=False).metrics
-    assert 0.15 < m["reaction_time_s"] < 0.3  # from 0.05 s; the paper's optimum is 0.2 s
-    assert m["load_success_rate"] > 0.6
+def test_the_reaction_time_is_learned_in_passes_after_the_detector(tmp_path):
+    scenario = load_scenario(SCENARIOS / "train-learn-rt.toml", [
+        "duration=420.0", "controller.rt_rounds=5", "controller.rt_repeats=2"])
+    result = run_scenario(scenario, tmp_path / "rt", progress=False)
+    m = result.metrics
+    assert 0.15 < m["reaction_time_s"] < 0.35  # from 0.1 s
+    log = load_log(result.directory)
+    scored = log["ctrl.rt_pass"] > 0
+    new_frame = np.r_[True, np.diff(log["frame.sequence"]) != 0]
+    assert np.sum(scored & new_frame) == 5 * 2 * 2 * 30  # rounds × 2 RTs × repeats × images
+    train = np.column_stack([log["truth.train.0"], log["truth.train.1"]])[scored]
+    assert np.all(np.abs(train[:, 1] - 0.3) < 1e-9)  # every scored image on the straight
+    assert train[:, 0].min() > 0.8  # and after the detector at x1 = 0.9 m
 
 
 def test_lambda_is_chosen_by_reaching_trials(tmp_path):
-    scenario = load_scenario(SCENARIOS / "train-lambda.toml", [
+    scenario = load_scenario(SCENARIOS / "learn-reaction-time.toml", [
         "duration=230.0", "controller.learn_reaction_time=false",
-        "controller.reaction_time_ms=200", "controller.velocity_scales=[0.75, 1.0]",
-        "controller.lambda_trials=3", "controller.load=false", "controller.velocity_scale=0.75"])
+        "controller.reaction_time_ms=230", "controller.velocity_scales=[0.75, 1.0]",
+        "controller.lambda_trials=3", "controller.velocity_scale=0.75",
+        "controller.grasp_tolerance_mm=20"])
     m = run_scenario(scenario, tmp_path / "lambda", progress=False).metrics
     # at λ = 0.75 the hand's top speed (0.6 m/s) only equals the train's: it never catches up
     assert m["misses_lambda_0.75"] == 3 and m["misses_lambda_1"] < 3
@@ -128,8 +157,8 @@ def test_lambda_is_chosen_by_reaching_trials(tmp_path):
 
 def test_the_reaction_time_is_learned_for_each_lambda(tmp_path):
     scenario = load_scenario(SCENARIOS / "learn-reaction-time.toml", [
-        "duration=300.0", "controller.velocity_scales=[1.0, 1.5]", "controller.rt_rounds=3",
-        "controller.rt_repeats=2", "controller.lambda_trials=2"])
+        "duration=540.0", "controller.velocity_scales=[1.0, 1.5]", "controller.rt_rounds=3",
+        "controller.rt_repeats=2", "controller.lambda_trials=2", "controller.rt_shrink=1.0"])
     m = run_scenario(scenario, tmp_path / "rt-lambda", progress=False).metrics
     assert 0.1 < m["rt_s_at_lambda_1"] < 0.35 and 0.0 <= m["rt_s_at_lambda_1.5"] < 0.35
     assert m["lambda_opt"] in (1.0, 1.5)

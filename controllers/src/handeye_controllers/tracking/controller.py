@@ -75,12 +75,16 @@ class KalmanTrackingController(Controller):
         Singer model: acceleration spread [m/s²] and manoeuvring rate [1/s].
     measurement_noise : float
         σw of a mapped position [m].
+    cv_sigma_a : float or None
+        White-noise acceleration of the constant-velocity baseline [m/s²]; None: σm.
     reaction_time : float
         RT: how far ahead of the last frame the target is predicted [s].
     velocity_scale : float
         λ of the planner.
     v_ref, a_ref : float
         The planner's bounds at λ = 1 [m/s, m/s²].
+    gain_ref : float
+        The planner's approach rate near the target at λ = 1 [1/s].
     target_channel, lamp_channel : int
         Colour channels of the target's light (red: 0) and the hand's lamp (blue: 2).
     window : int
@@ -95,13 +99,24 @@ class KalmanTrackingController(Controller):
         Largest filtered waggon acceleration at a release [m/s²].
     reload_time : float
         Time from a release to switching the magnet on again [s].
+    fall_time : float
+        Time a released object takes to land in the waggon [s].
     learn_reaction_time : bool
         Learn RT while tracking, starting from ``reaction_time``; with ``velocity_scales``,
         again for each candidate λ before its trials (the RT depends on λ).
     rt_rounds, rt_images, rt_repeats : int
         Comparisons, images per trial and trials per RT of the search.
     rt_perturbation : float
-        Standard deviation of the search's perturbations [s].
+        Standard deviation of the search's first perturbation [s] ...
+    rt_shrink : float
+        ... and its factor after each round, in (0, 1].
+    rt_detector : (float, float) or None
+        Where a light detector sees the train pass [m] (on the track's straight): each RT
+        trial is then the ``rt_images`` images after a pass, so every trial sees the same
+        stretch of track. None: trials are consecutive images anywhere on the loop.
+    rt_detector_radius : float
+        The target counts as passing the detector when its mapped position comes this
+        close to it [m].
     velocity_scales : sequence of float
         Candidate λ to choose from by reaching trials; empty: keep ``velocity_scale``.
     lambda_trials : int
@@ -121,13 +136,18 @@ class KalmanTrackingController(Controller):
     def __init__(self, rig: RigDescription, *, grid: tuple[int, int] = (16, 8),
                  margin: float = 0.1, validation_points: int = 20, sigma_m: float = 0.7,
                  beta: float = 1.0, measurement_noise: float = 0.003,
+                 cv_sigma_a: float | None = None,
                  reaction_time: float = 0.2, velocity_scale: float = 1.0, v_ref: float = 0.8,
-                 a_ref: float = 2.0, target_channel: int = 0, lamp_channel: int = 2,
+                 a_ref: float = 2.0, gain_ref: float = 6.0, target_channel: int = 0,
+                 lamp_channel: int = 2,
                  window: int = 40, load: bool = False, match_tolerance: float = 0.02,
                  match_frames: int = 4, max_acceleration: float = 0.5,
-                 reload_time: float = 1.0, learn_reaction_time: bool = False,
+                 reload_time: float = 1.0, fall_time: float = 0.1,
+                 learn_reaction_time: bool = False,
                  rt_rounds: int = 20, rt_images: int = 30, rt_repeats: int = 4,
-                 rt_perturbation: float = 0.05, velocity_scales: tuple[float, ...] = (),
+                 rt_perturbation: float = 0.05, rt_shrink: float = 1.0,
+                 rt_detector: tuple[float, float] | None = None,
+                 rt_detector_radius: float = 0.05, velocity_scales: tuple[float, ...] = (),
                  lambda_trials: int = 10, alpha: float = 1.0, grasp_tolerance: float = 0.02,
                  grasp_frames: int = 4, trial_timeout: float = 10.0) -> None:
         if load:
@@ -137,6 +157,10 @@ class KalmanTrackingController(Controller):
             raise ConfigError("needs a robot with position set-points for x1, x2 (, φ)")
         if min(grid) < 2:
             raise ConfigError(f"expected at least 2 × 2 nodes, got {list(grid)}", path="grid")
+        for key, value in (("velocity_scale", velocity_scale), ("v_ref", v_ref),
+                           ("a_ref", a_ref), ("gain_ref", gain_ref)):
+            if not value > 0:
+                raise ConfigError(f"must be > 0, got {value}", path=key)
         if reaction_time < 0:
             raise ConfigError(f"must be >= 0 s, got {reaction_time}", path="reaction_time")
         assert rig.joint_limits is not None and rig.camera is not None
@@ -146,8 +170,15 @@ class KalmanTrackingController(Controller):
         self.validation_count = validation_points
         self._low, self._high = low, high
         self.sigma_m, self.beta, self.noise = sigma_m, beta, measurement_noise
+        self.cv_sigma_a = sigma_m if cv_sigma_a is None else cv_sigma_a
+        try:  # the filters' own checks, at configuration time
+            SingerTracker(1.0, sigma_m, beta, measurement_noise)
+            ConstantVelocityTracker(1.0, self.cv_sigma_a, measurement_noise)
+        except ValueError as exc:
+            raise ConfigError(f"{exc}", path="sigma_m") from exc
         self.reaction_time = reaction_time
         self.scale, self.v_ref, self.a_ref = velocity_scale, v_ref, a_ref
+        self.gain_ref = gain_ref
         self.target_channel, self.lamp_channel = target_channel, lamp_channel
         self.window = window
         if match_tolerance <= 0 or match_frames < 1 or max_acceleration <= 0:
@@ -156,10 +187,16 @@ class KalmanTrackingController(Controller):
                               f"{match_frames}, {max_acceleration}", path="load")
         self.load, self.match_tolerance, self.match_frames = load, match_tolerance, match_frames
         self.max_acceleration, self.reload_time = max_acceleration, reload_time
-        if min(rt_rounds, rt_images, rt_repeats) < 1 or rt_perturbation <= 0:
-            raise ConfigError("expected rt_rounds, rt_images, rt_repeats >= 1 and "
-                              f"rt_perturbation > 0 s, got {rt_rounds}, {rt_images}, "
-                              f"{rt_repeats}, {rt_perturbation}", path="rt_rounds")
+        if fall_time < 0:
+            raise ConfigError(f"must be >= 0 s, got {fall_time}", path="fall_time")
+        self.fall_time = fall_time
+        if min(rt_rounds, rt_images, rt_repeats) < 1 or rt_perturbation <= 0 or not (
+                0 < rt_shrink <= 1):
+            raise ConfigError("expected rt_rounds, rt_images, rt_repeats >= 1, "
+                              "rt_perturbation > 0 s and 0 < rt_shrink <= 1, got "
+                              f"{rt_rounds}, {rt_images}, {rt_repeats}, {rt_perturbation}, "
+                              f"{rt_shrink}", path="rt_rounds")
+        self.rt_shrink = rt_shrink
         self.learn_reaction_time = learn_reaction_time
         try:
             if velocity_scales:
@@ -174,6 +211,11 @@ class KalmanTrackingController(Controller):
         self.grasp_tolerance, self.grasp_frames = grasp_tolerance, grasp_frames
         self.rt_rounds, self.rt_images, self.rt_repeats = rt_rounds, rt_images, rt_repeats
         self.rt_perturbation = rt_perturbation
+        if rt_detector_radius <= 0:
+            raise ConfigError(f"must be > 0 m, got {rt_detector_radius}",
+                              path="rt_detector_radius")
+        self.rt_detector = None if rt_detector is None else np.array(rt_detector, dtype=float)
+        self.rt_detector_radius = rt_detector_radius
         self.frame_period = rig.camera.frame_period
         self.reset(np.random.default_rng(0))
 
@@ -191,7 +233,7 @@ class KalmanTrackingController(Controller):
         self.table: CalibrationTable | None = None
         self.trackers: dict[str, SingerTracker | ConstantVelocityTracker | RawTracker] = {
             "singer": SingerTracker(self.frame_period, self.sigma_m, self.beta, self.noise),
-            "cv": ConstantVelocityTracker(self.frame_period, self.sigma_m, self.noise),
+            "cv": ConstantVelocityTracker(self.frame_period, self.cv_sigma_a, self.noise),
             "raw": RawTracker(),
         }
         self.planner: BoundedPlanner | None = None
@@ -204,9 +246,10 @@ class KalmanTrackingController(Controller):
         self._trial_start: float | None = None
         self._start_goal: FloatArray | None = None
         self._grasped = 0
-        self.rt_search = ReactionTimeSearch(
-            self.reaction_time, rng, perturbation=self.rt_perturbation, rounds=self.rt_rounds,
-            images=self.rt_images, repeats=self.rt_repeats) if self.learn_reaction_time else None
+        self.rt_search = self._rt_search(self.reaction_time) if self.learn_reaction_time \
+            else None
+        self._at_detector = False
+        self._pass_images = 0  # images of the current detector pass still to score
         self.rt_table: dict[float, float] = {}  # λ -> learned RT [s]
         self._rt_for = self.scale  # the λ the running RT search is for
         self._released_at: float | None = None
@@ -216,9 +259,11 @@ class KalmanTrackingController(Controller):
             "cv_pred_x", "cv_pred_y", "raw_x", "raw_y", "frame_t")}
         self._diag.update(phase=0.0, validating=0.0, visible=0.0,
                           reaction_time=self.reaction_time, releases=0.0, match_error=math.nan,
-                          acceleration=math.nan, velocity_scale=self.scale,
+                          acceleration=math.nan, landing_error=math.nan,
+                          velocity_scale=self.scale,
                           trial_end=0.0, trial_scale=math.nan, grasp_time=math.nan,
-                          reaching=0.0, rt_scale=self.scale, rt_end=0.0, rt_learned=math.nan)
+                          reaching=0.0, rt_scale=self.scale, rt_end=0.0, rt_learned=math.nan,
+                          rt_pass=0.0)
 
     # -- phases ---------------------------------------------------------------------------
     def step(self, observation: Observation, reference: Reference) -> Command:
@@ -261,8 +306,7 @@ class KalmanTrackingController(Controller):
             self.phase = VALIDATE
         else:
             self.phase = TRACK
-            self.planner = BoundedPlanner(q[:2], scale=self.scale, v_ref=self.v_ref,
-                                          a_ref=self.a_ref)
+            self.planner = self._planner(q[:2], self.scale)
         self._diag["phase"] = float(self.phase)
         return Command()
 
@@ -315,7 +359,7 @@ class KalmanTrackingController(Controller):
             return Command()
         position = self.planner.step(target, self.rig.control_period)
         return Command(joints=self._set_point(joints.q, position),
-                       gripper_active=self._magnet(joints.t) if self.load else None)
+                       gripper_active=self._magnet(joints) if self.load else None)
 
     def _reaction_time(self) -> float:
         if self.rt_search is None:
@@ -332,26 +376,60 @@ class KalmanTrackingController(Controller):
                 or self._start_goal is not None):
             return
         scale = search.current
-        self.planner = BoundedPlanner(q[:2], scale=scale, v_ref=self.v_ref, a_ref=self.a_ref)
-        self.rt_search = ReactionTimeSearch(
-            self.rt_search.best, self._rng, perturbation=self.rt_perturbation,
-            rounds=self.rt_rounds, images=self.rt_images, repeats=self.rt_repeats)
+        self.planner = self._planner(q[:2], scale)
+        self.rt_search = self._rt_search(self.rt_search.best)
         self._rt_for, self._tracked_frames = scale, 0
         self._diag.update(velocity_scale=scale, rt_scale=scale)
 
+    def _rt_search(self, initial: float) -> ReactionTimeSearch:
+        # passes start a lap after the RT changed: nothing to let settle
+        settle = 0 if self.rt_detector is not None else 5
+        return ReactionTimeSearch(initial, self._rng, perturbation=self.rt_perturbation,
+                                  rounds=self.rt_rounds, images=self.rt_images,
+                                  repeats=self.rt_repeats, settle=settle,
+                                  shrink=self.rt_shrink)
+
     def _learn_reaction_time(self, hand: FloatArray, z: FloatArray | None) -> None:
-        """Score the RT in use by the hand's distance from the target seen in this image."""
+        """Score the RT in use by the hand's distance from the target seen in this image.
+
+        With a detector only the ``rt_images`` images after the target passed it count (one
+        trial per pass); without, every image once the hand has caught up.
+        """
         self._tracked_frames += 1
-        self._diag["rt_end"] = 0.0
-        if self.rt_search is None or self.rt_search.done:
+        self._diag.update(rt_end=0.0, rt_pass=0.0)
+        search = self.rt_search
+        passed = z is not None and self._detector_passed(z)
+        if search is None or search.done:
             return
         if z is None:
-            self.rt_search.restart_trial()
-        elif self._tracked_frames > self.rt_search.images:  # the hand has caught up
-            self.rt_search.record(float(np.linalg.norm(hand - z)))
-            if self.rt_search.done:
-                self.rt_table[self._rt_for] = self.rt_search.best
-                self._diag.update(rt_end=1.0, rt_learned=self.rt_search.best)
+            search.restart_trial()
+            self._pass_images = 0
+            return
+        if self._tracked_frames <= search.images:  # the hand is still catching up
+            return
+        if self.rt_detector is not None:
+            if passed:
+                self._pass_images = search.images
+            if self._pass_images == 0:
+                return
+            self._pass_images -= 1
+            self._diag["rt_pass"] = 1.0
+        search.record(float(np.linalg.norm(hand - z)))
+        if search.done:
+            self.rt_table[self._rt_for] = search.best
+            self._diag.update(rt_end=1.0, rt_learned=search.best)
+
+    def _detector_passed(self, z: FloatArray) -> bool:
+        """The light detector: has the target just come within its radius?"""
+        if self.rt_detector is None:
+            return False
+        distance = float(np.linalg.norm(z - self.rt_detector))
+        entered = distance < self.rt_detector_radius and not self._at_detector
+        if distance < self.rt_detector_radius:
+            self._at_detector = True
+        elif distance > 2 * self.rt_detector_radius:  # re-armed once well away
+            self._at_detector = False
+        return entered
 
     def _learned(self) -> bool:
         return all(search is None or search.done for search in (self.rt_search,
@@ -381,8 +459,7 @@ class KalmanTrackingController(Controller):
             if np.any(joints.dq) or joints.t - self._sent_at < 2 * self.rig.control_period:
                 return Command()
             self._start_goal, self._trial_start, self._grasped = None, joints.t, 0
-            self.planner = BoundedPlanner(joints.q[:2], scale=search.current, v_ref=self.v_ref,
-                                          a_ref=self.a_ref)
+            self.planner = self._planner(joints.q[:2], search.current)
             self._diag["velocity_scale"] = search.current
             return None
         if error is not None:
@@ -395,8 +472,7 @@ class KalmanTrackingController(Controller):
             search.record(elapsed if grasped else None)
             self._trial_start = None
             if search.done:
-                self.planner = BoundedPlanner(joints.q[:2], scale=search.best,
-                                              v_ref=self.v_ref, a_ref=self.a_ref)
+                self.planner = self._planner(joints.q[:2], search.best)
                 self._diag["velocity_scale"] = search.best
         return None
 
@@ -407,18 +483,32 @@ class KalmanTrackingController(Controller):
         self._matched = self._matched + 1 if visible and calm and \
             error < self.match_tolerance else 0
 
-    def _magnet(self, t: float) -> bool:
-        """The magnet's state: off for ``reload_time`` after each release."""
+    def _magnet(self, joints: JointState) -> bool:
+        """The magnet's state: off for ``reload_time`` after each release.
+
+        A release also needs the object to land on the waggon: the object keeps the hand's
+        velocity for ``fall_time``, while the waggon goes on as the Singer filter predicts.
+        """
+        t = joints.t
         if self._released_at is not None:
             if t - self._released_at < self.reload_time:
                 return False
             self._released_at = None
             self._matched = 0
         if self._matched >= self.match_frames:
-            self._released_at = t
-            self._diag["releases"] += 1
-            return False
+            singer = self.trackers["singer"]
+            landing = joints.q[:2] + joints.dq[:2] * self.fall_time
+            waggon = singer.predict(t - self._diag["frame_t"] + self.fall_time)
+            self._diag["landing_error"] = error = float(np.linalg.norm(landing - waggon))
+            if error < self.match_tolerance:
+                self._released_at = t
+                self._diag["releases"] += 1
+                return False
         return True
+
+    def _planner(self, position: FloatArray, scale: float) -> BoundedPlanner:
+        return BoundedPlanner(position, scale=scale, v_ref=self.v_ref, a_ref=self.a_ref,
+                              gain_ref=self.gain_ref)
 
     def _set_point(self, q: FloatArray, xy: FloatArray) -> JointCommand:
         limits = self.rig.joint_limits

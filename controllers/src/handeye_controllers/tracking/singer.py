@@ -156,6 +156,8 @@ class ConstantVelocityTracker(_Tracker):
     order = 2
 
     def __init__(self, period: float, sigma_a: float, measurement_noise: float) -> None:
+        if sigma_a <= 0:
+            raise ValueError(f"expected sigma_a > 0, got {sigma_a}")
         self.sigma_a = sigma_a
         super().__init__(period, measurement_noise)
 

@@ -3,8 +3,9 @@
 The task lets the controller work (it gives no reference) and judges it from the log
 against the ground truth: the calibration error of the grid table and of a single linear
 map at the validation points (the paper: 2 mm and 47 mm), and the estimation and
-prediction errors of the Singer filter and of the two baselines (the paper: the
-second-order model's error about 7× larger), and how far the hand stays from the waggon.
+prediction errors of the Singer filter (``estimation_rmse_m``, ``prediction_rmse_m``) and
+of the two baselines (suffixes ``_cv``, ``_raw``; ``estimation_ratio_cv`` is the paper's
+"about 7× larger" for the second-order model), and how far the hand stays from the waggon.
 """
 
 from __future__ import annotations
@@ -76,6 +77,12 @@ class TrainTrackingTask(Task):
             pred = np.column_stack([log[f"ctrl.{pred_key}_x"], log[f"ctrl.{pred_key}_y"]])[new]
             out[f"estimation_rmse_m_{name}"] = _rms(est - seen)
             out[f"prediction_rmse_m_{name}"] = _rms((pred - ahead)[ahead_ok])
+        # the issue's keys: the Singer filter's errors, and how much worse the baselines are
+        out["estimation_rmse_m"] = out["estimation_rmse_m_singer"]
+        out["prediction_rmse_m"] = out["prediction_rmse_m_singer"]
+        for name in ("cv", "raw"):
+            out[f"estimation_ratio_{name}"] = out[f"estimation_rmse_m_{name}"] / out[
+                "estimation_rmse_m"]
         in_track = tracking & (t >= start)
         if "ctrl.reaching" in log:  # not the reaching trials for λ, which start far away
             in_track &= log["ctrl.reaching"] == 0
@@ -94,7 +101,7 @@ class TrainTrackingTask(Task):
             return []
         tracking = log["ctrl.phase"] == 2
         t = log["t"][tracking]
-        return [time_plot(directory / "tracking.png", t, [
+        tracking_plot = time_plot(directory / "tracking.png", t, [
             ("x [m]", [("real", log["truth.train.0"][tracking]),
                        ("estimated (Singer)", log["ctrl.singer_est_x"][tracking]),
                        ("predicted over RT", log["ctrl.singer_pred_x"][tracking]),
@@ -104,7 +111,39 @@ class TrainTrackingTask(Task):
                        ("predicted over RT", log["ctrl.singer_pred_y"][tracking]),
                        ("hand", log["truth.end_effector.1"][tracking])]),
             ("reaction time [s]", [("RT in use", log["ctrl.reaction_time"][tracking])])],
-            title="tracking the waggon (cf. seed 002, figure 4)")]
+            title="tracking the waggon (cf. seed 002, figure 4)")
+        return [tracking_plot, *_rt_plot(log, directory), *_loading_plot(log, directory)]
+
+
+def _rt_plot(log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
+    """Each detector pass of the RT search: the RT tried and the hand's mean distance."""
+    if "ctrl.rt_pass" not in log or not np.any(log["ctrl.rt_pass"] > 0):
+        return []
+    scored = log["ctrl.rt_pass"] > 0
+    index = np.flatnonzero(scored)
+    passes = np.split(index, np.flatnonzero(np.diff(index) > 1) + 1)
+    hand = np.column_stack([log["truth.end_effector.0"], log["truth.end_effector.1"]])
+    train = np.column_stack([log["truth.train.0"], log["truth.train.1"]])
+    rt = np.array([log["ctrl.reaction_time"][p[0]] for p in passes])
+    distance = np.array([np.mean(np.linalg.norm(hand[p] - train[p], axis=1)) for p in passes])
+    return [time_plot(directory / "reaction-time.png", np.arange(1.0, len(passes) + 1), [
+        ("RT [s]", [("RT of the pass", rt)]),
+        ("hand–waggon [m]", [("mean distance over the pass", distance)])],
+        title="learning the reaction time in detector passes (cf. seed 002, 3.2)",
+        xlabel="pass")]
+
+
+def _loading_plot(log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
+    """Objects dropped and landed in the waggon against time, with the train's speed."""
+    if "truth.drops" not in log or log["truth.drops"][-1] == 0:
+        return []
+    hand = np.column_stack([log["truth.end_effector.0"], log["truth.end_effector.1"]])
+    train = np.column_stack([log["truth.train.0"], log["truth.train.1"]])
+    return [time_plot(directory / "loading.png", log["t"], [
+        ("objects", [("dropped", log["truth.drops"]), ("in the waggon", log["truth.drops_in"])]),
+        ("speed [m/s]", [("train's top speed", log["truth.top_speed"])]),
+        ("hand–waggon [m]", [("distance", np.linalg.norm(hand - train, axis=1))])],
+        title="loading the moving waggon (cf. seed 002, section 4)")]
 
 
 def _lambda_trials(log: Mapping[str, FloatArray]) -> dict[str, float]:
