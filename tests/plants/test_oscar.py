@@ -152,6 +152,44 @@ def test_positioning_task_runs_and_records_every_step(tmp_path):
     assert (tmp_path / "run" / "plots" / "positioning_errors.png").exists()
 
 
+def test_the_controller_learns_to_position_within_150_goals(tmp_path):
+    scenario = load_scenario(SCENARIOS / "oscar-positioning.toml",
+                             ["task.goals=150", "task.last=50"])
+    m = run_scenario(scenario, tmp_path / "run", progress=False).metrics
+    # from starts 5-20 cm above and up to 8 cm beside the grasp position
+    assert m["error_step1_m"] < 0.08 and m["error_step2_m"] < 0.05
+    assert m["error_step2_m"] < 0.8 * m["error_step1_m"]
+
+
+def test_the_goal_image_is_what_the_camera_sees_from_the_grasp_position():
+    from handeye_plants.oscar.task import PositioningTask
+
+    plant = OscarPlant()
+    task = PositioningTask(goals=2)
+    task.reset(plant.devices.describe(0.04), np.random.default_rng(0), plant)
+    x_d, y_d, area_d = task.reference(0.0).target
+    assert math.hypot(x_d, y_d) > 40  # the optical-centre offset: not the image centre
+    for x, y in ((0.7, 0.2), (0.85, -0.3)):
+        plant.place_object(x, y)
+        plant.place_robot(inverse_kinematics([x, y, task.grasp_height]))
+        seen = find_blob(plant.frame())
+        assert (seen.x, seen.y) == pytest.approx((x_d, y_d), abs=3.0)  # px
+        assert seen.area == pytest.approx(area_d, rel=0.02)
+    plant.close()
+
+
+def test_null_samples_initialise_the_hypercube():
+    from handeye_controllers.eye_in_hand import EyeInHandController
+
+    plant = OscarPlant()
+    with_null = EyeInHandController(plant.devices.describe(0.04), null_samples=True)
+    x, y = with_null._learners[0].memory.arrays()
+    assert len(x) > 20 and np.all(x[:, :3] == 0) and np.all(y == 0)
+    assert len(EyeInHandController(plant.devices.describe(0.04), null_samples=False)
+               ._learners[0].memory) == 0
+    plant.close()
+
+
 def test_camera_rotation_is_applied_and_recovery_is_measured(tmp_path):
     scenario = load_scenario(SCENARIOS / "oscar-camera-rotation.toml",
                              ["task.goals=8", "task.rotate_after=4", "task.last=4"])

@@ -1,18 +1,22 @@
 """The learning eye-in-hand positioning controller of thesis chapter 4.
 
 A network ``(x, y, A, θ2, θ3) → (Δθ1, Δθ2, Δθ3)`` with 27 hidden units moves the camera
-in the hand over the object: the goal is the object at the image centre with the area
-``A_d`` it has at the grasping distance (``Reference.target = (0, 0, A_d)``). Whenever
-the arm stands still and a new frame has arrived, the blob is measured and the network's
-joint rotation is sent as an interruptible set-point.
+in the hand over the object: the goal ``ξd = Reference.target = (x_d, y_d, A_d)`` is the
+object's image position [px from the image centre] and area [px] seen from the grasping
+position (the lens's optical-centre offset puts it some 50 px off the image centre). The
+network sees the image error ``(x − x_d, y − y_d, A/A_d − 1)``. Whenever the arm stands
+still and a new frame has arrived, the blob is measured and the network's joint rotation
+is sent as an interruptible set-point.
 
 Learning samples come from the moves themselves by *input adjustment* (eq. 4.3): a move
 Δθ took the observation ξ[i] to ξ[i+1]; had the object been at
 ``ξ[i] − R·(ξ[i+1] − ξd)`` (R: the image rotation of the move, from Δθ1), the same Δθ would
-have reached the goal, so ``(ξ[i] − R(ξ[i+1] − ξd), θ2[i], θ3[i]) → Δθ`` is a sample of the
-ideal controller. Samples of moves that ended close to the goal are "perfect" (quality 0)
-and replace "imperfect" ones (quality 1) in a hypercube of bins; at every reached goal a
-null-sample ``(0, 0, A_d, θ2, θ3) → 0`` is added (when enabled). Learners of different
+have reached the goal, so ``(ξ[i] − R(ξ[i+1] − ξd) − ξd, θ2[i], θ3[i]) → Δθ`` is a sample of
+the ideal controller (in image errors: ``e[i] − R·e[i+1]``). Samples of moves that ended
+close to the goal are "perfect" (quality 0) and replace "imperfect" ones (quality 1) in a
+hypercube of bins. Null-samples ``(0, 0, 0, θ2, θ3) → 0`` (no image error, no move; when
+enabled) initialise the hypercube, one in each (θ2, θ3) bin within the joint limits, as in
+thesis figure 4.9, and are added again at every reached goal. Learners of different
 granularity can run side by side; the one that fits the newest samples best drives.
 """
 
@@ -48,6 +52,8 @@ __all__ = ["EyeInHandController", "rotate"]
 
 STEP_SCALE = 0.5
 """Network outputs are Δθ / STEP_SCALE [rad]."""
+DEFAULT_GOAL = np.array([0.0, 0.0, 10000.0])
+"""ξd when the task gives none: the object at the image centre, 10000 px large."""
 SAME_MOVE = 0.02
 """A move counts as the one commanded when every joint ended within this of its
 set-point [rad] (positioning errors are a fraction of it)."""
@@ -69,7 +75,8 @@ class EyeInHandController(Controller):
     granularity : tuple of int
         Bins per input dimension, one learner per entry.
     null_samples : bool
-        Add ``(0, 0, A_d, θ2, θ3) → 0`` whenever the goal is reached.
+        Initialise the bins with ``(0, 0, 0, θ2, θ3) → 0`` and add one whenever the goal is
+        reached.
     tolerance : float
         The goal is reached when |x| and |y| are below this [px] ...
     area_tolerance : float
@@ -135,6 +142,8 @@ class EyeInHandController(Controller):
                 self._learners.append(kind(self.network, memory, weights, method="cg",
                                            evaluations_per_round=self.evaluations))
             self._recent = FifoMemory(5, 3, capacity=50)
+            if self.null_samples:
+                self._seed_null_samples()
         # (θ, ξ) before the last move, and its set-point
         self._pending: tuple[FloatArray, Blob, FloatArray] | None = None
         self._last_sequence = -1
@@ -142,20 +151,28 @@ class EyeInHandController(Controller):
         self._moves = 0
         self._last_blob = Blob(visible=False)
 
-    def _inputs(self, blob: Blob, theta: FloatArray, area_goal: float) -> FloatArray:
-        return np.array([blob.x / self.half_size[0], blob.y / self.half_size[1],
-                         blob.area / area_goal - 1.0, theta[1], theta[2]])
+    @staticmethod
+    def _error(blob: Blob, goal: FloatArray) -> FloatArray:
+        """Image error (3,): x, y [px] and area [1] against the goal ξd."""
+        return np.array([blob.x - goal[0], blob.y - goal[1], blob.area / goal[2] - 1.0])
 
-    def _reached(self, blob: Blob, area_goal: float, factor: float = 1.0) -> bool:
-        return (blob.visible and abs(blob.x) < factor * self.tolerance
-                and abs(blob.y) < factor * self.tolerance
-                and abs(blob.area / area_goal - 1) < factor * self.area_tolerance)
+    def _inputs(self, error: FloatArray, theta: FloatArray) -> FloatArray:
+        return np.array([error[0] / self.half_size[0], error[1] / self.half_size[1],
+                         error[2], theta[1], theta[2]])
+
+    def _reached(self, blob: Blob, goal: FloatArray, factor: float = 1.0) -> bool:
+        if not blob.visible:
+            return False
+        error = self._error(blob, goal)
+        return bool(abs(error[0]) < factor * self.tolerance
+                    and abs(error[1]) < factor * self.tolerance
+                    and abs(error[2]) < factor * self.area_tolerance)
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         assert observation.joints is not None and observation.frame is not None
         frame, joints = observation.frame, observation.joints
-        goal = reference.target
-        area_goal = float(goal[2]) if goal is not None and goal.size >= 3 else 10000.0
+        goal = reference.target if reference.target is not None and \
+            reference.target.size >= 3 else DEFAULT_GOAL
         if np.any(np.abs(joints.dq) > 1e-9):
             self._stopped_at = math.inf
             return Command()
@@ -173,17 +190,17 @@ class EyeInHandController(Controller):
             # Ended where it was sent (within the robot's positioning error)? Otherwise the
             # arm was moved by something else (a new start) and the move teaches nothing.
             if np.all(np.abs(theta - target) < SAME_MOVE):
-                self._learn(before, seen, theta, blob, area_goal)
+                self._learn(before, seen, theta, blob, goal)
         self._pending = None
         if not blob.visible:
             return Command()
-        if self._reached(blob, area_goal):
+        if self._reached(blob, goal):
             if self.null_samples:
                 self._add(np.array([0.0, 0.0, 0.0, theta[1], theta[2]]), np.zeros(3), 0.0)
             return Command()
         learner = best_learner(self._learners, *self._recent.arrays()) \
             if len(self._learners) > 1 else self._learners[0]
-        x = self._inputs(blob, theta, area_goal)
+        x = self._inputs(self._error(blob, goal), theta)
         delta = self.network.forward(learner.weights(), x[None, :])[0] * STEP_SCALE
         samples = len(learner.memory)
         if self.exploration:
@@ -198,16 +215,33 @@ class EyeInHandController(Controller):
         return Command(joints=JointCommand(CommandMode.POSITION, target))
 
     def _learn(self, theta_before: FloatArray, before: Blob, theta_after: FloatArray,
-               after: Blob, area_goal: float) -> None:
+               after: Blob, goal: FloatArray) -> None:
         """Input adjustment (4.3): the move's sample of the ideal controller."""
         moved = theta_after - theta_before
-        # ξ[i+1] expressed in image i: the image turned with joint 1 by Δθ1
-        offset = rotate(np.array([after.x, after.y]), -moved[0])
-        adjusted = Blob(visible=True, x=before.x - offset[0], y=before.y - offset[1],
-                        area=before.area - (after.area - area_goal), complete=True)
-        quality = 0.0 if self._reached(after, area_goal, self.perfect) else 1.0
-        self._add(self._inputs(adjusted, theta_before, area_goal), moved / STEP_SCALE,
-                  quality)
+        remaining = self._error(after, goal)
+        # the error left, expressed in image i: the image turned with joint 1 by Δθ1
+        remaining[:2] = rotate(remaining[:2], -moved[0])
+        adjusted = self._error(before, goal) - remaining
+        quality = 0.0 if self._reached(after, goal, self.perfect) else 1.0
+        self._add(self._inputs(adjusted, theta_before), moved / STEP_SCALE, quality)
+
+    def _seed_null_samples(self) -> None:
+        """One null-sample at the centre of every (θ2, θ3) bin the joints can reach."""
+        limits = self.rig.joint_limits
+        assert limits is not None
+        for learner in self._learners:
+            memory = learner.memory
+            assert isinstance(memory, HypercubeBins)
+            axes = []
+            for k in (3, 4):  # the bins of θ2 and θ3
+                cells = memory.granularity[k]
+                width = (memory.high[k] - memory.low[k]) / cells
+                centres = memory.low[k] + width * (np.arange(cells) + 0.5)
+                joint = limits.lower[k - 2] - width / 2, limits.upper[k - 2] + width / 2
+                axes.append(centres[(centres >= joint[0]) & (centres <= joint[1])])
+            for theta2 in axes[0]:
+                for theta3 in axes[1]:
+                    learner.add(np.array([0.0, 0.0, 0.0, theta2, theta3]), np.zeros(3), 0.0)
 
     def _add(self, x: FloatArray, y: FloatArray, quality: float) -> None:
         for learner in self._learners:

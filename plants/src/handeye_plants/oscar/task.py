@@ -6,9 +6,11 @@ after each move, when the arm has come to rest, the task records the positioning
 the distance between the hand and the grasp position straight above the object at
 ``grasp_height``. After ``steps`` moves (or ``timeout`` seconds) the next goal begins.
 
-The goal handed to the controller is ``Reference.target = (0, 0, A_d)``: the object at the
-image centre with the area A_d it has from the grasp position, measured once at reset by
-rendering the scene from there (so the lens effects are included).
+The goal handed to the controller is ``Reference.target = ξd = (x_d, y_d, A_d)``: where
+[px from the image centre] and how large [px] the object appears from the grasp position,
+measured by rendering the scene from there (so the lens effects are included: the
+optical-centre offset puts the object about (46, −32) px off the image centre), at reset
+and again after the camera turns in the hand (the goal image is shown again).
 """
 
 from __future__ import annotations
@@ -92,20 +94,23 @@ class PositioningTask(Task):
                               "plant 'oscar'")
         self._plant = plant
         self._rng = rng
-        self.area = self._goal_area()
+        self.goal = self._goal_features()
         self.errors = np.full((self.goals, self.steps), np.nan)
         self._goal = -1
         self._next_goal(0.0)
 
-    def _goal_area(self) -> float:
-        """A_d: the object's area in pixels seen from the grasp position."""
+    def _goal_features(self) -> FloatArray:
+        """ξd (3,): the object's centre [px, from the image centre] and area [px] seen from
+        the grasp position (thresholded like the controllers' vision, at grey level 128)."""
         plant = self._plant
         saved = plant.get_state()
         plant.place_object(0.8, 0.0)
         plant.place_robot(inverse_kinematics([0.8, 0.0, self.grasp_height]))
-        area = float(np.count_nonzero(plant.frame().image > 128))
+        mask = plant.frame().image > 128
         plant.set_state(saved)
-        return area
+        rows, cols = np.nonzero(mask)
+        height, width = mask.shape
+        return np.array([cols.mean() - width / 2, rows.mean() - height / 2, float(rows.size)])
 
     def _next_goal(self, t: float) -> None:
         self._goal += 1
@@ -113,6 +118,7 @@ class PositioningTask(Task):
             return
         if self.rotate_after and self._goal == self.rotate_after:
             self._plant.adjust("camera_rotation", self.rotation)
+            self.goal = self._goal_features()
         rng = self._rng
         rho = rng.uniform(*self.reach)
         phi = rng.uniform(-self.sweep, self.sweep)
@@ -127,7 +133,7 @@ class PositioningTask(Task):
         self._goal_start = t
 
     def reference(self, t: float) -> Reference:
-        return Reference(t=t, target=np.array([0.0, 0.0, self.area]))
+        return Reference(t=t, target=self.goal.copy())
 
     def update(self, observation: Observation, reference: Reference, command: Command,
                truth: Mapping[str, FloatArray]) -> None:
@@ -155,7 +161,8 @@ class PositioningTask(Task):
         out = {f"error_step{k + 1}_m": float(np.nanmean(tail[:, k])) if tail.size and
                np.any(np.isfinite(tail[:, k])) else math.nan for k in range(self.steps)}
         out["goals_done"] = float(len(done))
-        out["goal_area_px"] = self.area
+        out.update(goal_area_px=float(self.goal[2]), goal_x_px=float(self.goal[0]),
+                   goal_y_px=float(self.goal[1]))
         if self.rotate_after:
             out[f"goals_to_recover_{self.label}"] = self._recovery(done[:, 0])
         return out
