@@ -13,12 +13,13 @@ Phases (seed 002, sections 2-3):
    prediction over the reaction time RT is the planner's target, bounded by λ (eq. 5);
 4. **load** (with ``load = true``, section 4) — while tracking, the magnet releases its
    object when the hand and the waggon matched within ``match_tolerance`` in
-   ``match_frames`` consecutive images and the filtered acceleration is below
-   ``max_acceleration``; ``reload_time`` later the magnet is switched on again for the next
-   object.
+   ``match_frames`` consecutive images, the filtered acceleration is below
+   ``max_acceleration`` and the object would land within ``match_tolerance`` of the
+   waggon; ``reload_time`` later the magnet is switched on again for the next object.
 
 With ``learn_reaction_time = true`` the first part of tracking learns RT by stochastic
-optimisation (:mod:`~handeye_controllers.tracking.reaction_time`, section 3.2); then, with
+optimisation (:mod:`~handeye_controllers.tracking.reaction_time`, section 3.2), each trial
+the images after the target passed ``rt_detector`` when one is set; then, with
 ``velocity_scales``, reaching trials from random places choose λ
 (:mod:`~handeye_controllers.tracking.velocity`, section 3.3); only then are objects dropped.
 
@@ -140,15 +141,15 @@ class KalmanTrackingController(Controller):
                  reaction_time: float = 0.2, velocity_scale: float = 1.0, v_ref: float = 0.8,
                  a_ref: float = 2.0, gain_ref: float = 6.0, target_channel: int = 0,
                  lamp_channel: int = 2,
-                 window: int = 40, load: bool = False, match_tolerance: float = 0.02,
-                 match_frames: int = 4, max_acceleration: float = 0.5,
+                 window: int = 40, load: bool = False, match_tolerance: float = 0.01,
+                 match_frames: int = 4, max_acceleration: float = 0.3,
                  reload_time: float = 1.0, fall_time: float = 0.1,
                  learn_reaction_time: bool = False,
                  rt_rounds: int = 20, rt_images: int = 30, rt_repeats: int = 4,
                  rt_perturbation: float = 0.05, rt_shrink: float = 1.0,
                  rt_detector: tuple[float, float] | None = None,
                  rt_detector_radius: float = 0.05, velocity_scales: tuple[float, ...] = (),
-                 lambda_trials: int = 10, alpha: float = 1.0, grasp_tolerance: float = 0.02,
+                 lambda_trials: int = 10, alpha: float = 1.0, grasp_tolerance: float = 0.01,
                  grasp_frames: int = 4, trial_timeout: float = 10.0) -> None:
         if load:
             self.requires = self.requires | {"gripper"}

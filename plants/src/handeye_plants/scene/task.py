@@ -137,12 +137,15 @@ def _loading_plot(log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
     """Objects dropped and landed in the waggon against time, with the train's speed."""
     if "truth.drops" not in log or log["truth.drops"][-1] == 0:
         return []
+    tracking = log["ctrl.phase"] == 2  # after calibration
     hand = np.column_stack([log["truth.end_effector.0"], log["truth.end_effector.1"]])
     train = np.column_stack([log["truth.train.0"], log["truth.train.1"]])
-    return [time_plot(directory / "loading.png", log["t"], [
-        ("objects", [("dropped", log["truth.drops"]), ("in the waggon", log["truth.drops_in"])]),
-        ("speed [m/s]", [("train's top speed", log["truth.top_speed"])]),
-        ("hand–waggon [m]", [("distance", np.linalg.norm(hand - train, axis=1))])],
+    distance = np.linalg.norm(hand - train, axis=1)
+    return [time_plot(directory / "loading.png", log["t"][tracking], [
+        ("objects", [("dropped", log["truth.drops"][tracking]),
+                     ("in the waggon", log["truth.drops_in"][tracking])]),
+        ("speed [m/s]", [("train's top speed", log["truth.top_speed"][tracking])]),
+        ("hand–waggon [m]", [("distance", distance[tracking])])],
         title="loading the moving waggon (cf. seed 002, section 4)")]
 
 
