@@ -62,10 +62,14 @@ def xy_plot(
     equal: bool = False,
     diagonal: bool = False,
 ) -> Path:
-    """Write y against x for each (label, x, y); ``diagonal`` adds the y = x line."""
+    """Write y against x for each (label, x, y); ``diagonal`` adds the y = x line.
+
+    Short series (up to 50 points, e.g. a few images or a single goal) get markers.
+    """
     fig, ax = plt.subplots(figsize=(6, 5.5))
     for label, x, y in series:
-        ax.plot(x, y, label=label, linewidth=1.0)
+        marker = ("o" if np.size(x) == 1 else ".") if np.size(x) <= 50 else None
+        ax.plot(x, y, label=label, linewidth=1.0, marker=marker)
     if diagonal and series:
         lo = min(float(np.nanmin(s[1])) for s in series)
         hi = max(float(np.nanmax(s[1])) for s in series)

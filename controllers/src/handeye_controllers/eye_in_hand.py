@@ -98,9 +98,9 @@ class EyeInHandController(Controller):
     requires = frozenset({"robot", "camera"})
 
     def __init__(self, rig: RigDescription, *, hidden: int = 27,
-                 granularity: tuple[int, ...] = (12,), null_samples: bool = True,
+                 granularity: tuple[int, ...] = (12, 24), null_samples: bool = True,
                  tolerance: float = 8.0, area_tolerance: float = 0.05, perfect: float = 2.0,
-                 evaluations_per_sample: int = 30,
+                 evaluations_per_sample: int = 100,
                  learning: Literal["inline", "background"] = "inline",
                  exploration: float = 0.06, exploration_samples: float = 400.0,
                  max_step: float = 0.2) -> None:

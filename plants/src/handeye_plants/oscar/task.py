@@ -59,8 +59,8 @@ class PositioningTask(Task):
     rotate_after : int
         Turn the camera in the hand by ``rotation`` after this many goals (0: never), as in
         thesis figure 4.9; the metric ``goals_to_recover_<label>`` counts the goals until
-        the error after one move is back (mean of 10 goals at most 1.5× the mean of the
-        50 goals before the turn).
+        the horizontal error after one move is back (mean of 10 goals at most 1.5× the mean
+        of the 50 goals before the turn).
     rotation : float
         [rad]
     label : str
@@ -95,7 +95,8 @@ class PositioningTask(Task):
         self._plant = plant
         self._rng = rng
         self.goal = self._goal_features()
-        self.errors = np.full((self.goals, self.steps), np.nan)
+        self.errors = np.full((self.goals, self.steps), np.nan)  # Euclidean [m]
+        self.lateral = np.full((self.goals, self.steps), np.nan)  # horizontal part [m]
         self._goal = -1
         self._next_goal(0.0)
 
@@ -141,8 +142,9 @@ class PositioningTask(Task):
             return
         at_rest = not np.any(np.abs(observation.joints.dq) > 1e-9)
         if self._moving and at_rest:  # a move has ended
-            error = float(np.linalg.norm(truth["tool_position"] - self._target))
-            self.errors[self._goal, self._step] = error
+            offset = truth["tool_position"] - self._target
+            self.errors[self._goal, self._step] = float(np.linalg.norm(offset))
+            self.lateral[self._goal, self._step] = float(np.linalg.norm(offset[:2]))
             self._step += 1
         self._moving = (not at_rest) or command.joints is not None
         if self._step >= self.steps or observation.t - self._goal_start > self.timeout:
@@ -157,14 +159,18 @@ class PositioningTask(Task):
 
     def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
         done = self.errors[: max(self._goal, 0)]
-        tail = done[-self.last:]
-        out = {f"error_step{k + 1}_m": float(np.nanmean(tail[:, k])) if tail.size and
-               np.any(np.isfinite(tail[:, k])) else math.nan for k in range(self.steps)}
+        lateral = self.lateral[: len(done)]
+        out = {}
+        for k in range(self.steps):
+            out[f"error_step{k + 1}_m"] = _tail_mean(done[:, k], self.last)
+            out[f"error_step{k + 1}_lateral_m"] = _tail_mean(lateral[:, k], self.last)
         out["goals_done"] = float(len(done))
         out.update(goal_area_px=float(self.goal[2]), goal_x_px=float(self.goal[0]),
                    goal_y_px=float(self.goal[1]))
         if self.rotate_after:
-            out[f"goals_to_recover_{self.label}"] = self._recovery(done[:, 0])
+            # the turn changes the lateral part of the mapping; the height (from the area)
+            # does not care, and its larger scatter would hide the effect
+            out[f"goals_to_recover_{self.label}"] = self._recovery(lateral[:, 0])
         return out
 
     def _recovery(self, first: FloatArray) -> float:
@@ -187,7 +193,10 @@ class PositioningTask(Task):
         goals = np.arange(len(done), dtype=float)
         written = [time_plot(directory / "positioning_errors.png", goals,
                              [("error [mm]", [(f"after step {k + 1}", 1e3 * done[:, k])
-                                              for k in range(self.steps)])],
+                                              for k in range(self.steps)]),
+                              ("horizontal error [mm]", [
+                                  (f"after step {k + 1}", 1e3 * self.lateral[:len(done), k])
+                                  for k in range(self.steps)])],
                              title="positioning error against goal number (cf. fig. 4.7)",
                              xlabel="goal")]
         if "ctrl.blob_x" in log:
@@ -195,8 +204,15 @@ class PositioningTask(Task):
             if np.any(last_goal):
                 written.append(xy_plot(directory / "camera_view.png",
                                        [("object in the image", log["ctrl.blob_x"][last_goal],
-                                         log["ctrl.blob_y"][last_goal])],
-                                       title="the object approaching the image centre "
+                                         log["ctrl.blob_y"][last_goal]),
+                                        ("goal ξd", self.goal[:1], self.goal[1:2])],
+                                       title="the object approaching its goal position "
                                              "(cf. fig. 4.11)", xlabel="x [px]",
                                        ylabel="y [px]", equal=True))
         return written
+
+
+def _tail_mean(values: FloatArray, last: int) -> float:
+    """Mean of the finite values among the last ``last`` [m]; NaN when there are none."""
+    tail = values[-last:]
+    return float(np.nanmean(tail)) if np.any(np.isfinite(tail)) else math.nan
