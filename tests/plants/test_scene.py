@@ -113,6 +113,10 @@ def test_tracking_run_calibrates_and_tracks(tmp_path):
     assert m["prediction_rmse_m_singer"] < 0.5 * m["prediction_rmse_m_raw"]
     assert m["tracking_error_m"] < 0.1
     assert (tmp_path / "run" / "plots" / "tracking.png").exists()
+    # the Gaussian window: shaped from the first frames' prediction errors, then a few
+    # hundred pixels a frame instead of 393 216
+    assert 1.0 < m["window_sigma_px"] < 20.0
+    assert m["pixels_examined_mean"] < 5000
 
 
 def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
@@ -174,3 +178,23 @@ def test_loading_is_scored_per_train_speed():
     out = _loading_by_speed(log)
     assert out["load_success_rate_at_0.2"] == 0.5 and out["drops_at_speed_0.2"] == 2
     assert out["load_success_rate_at_0.6"] == 1.0 and out["drops_at_speed_0.6"] == 3
+
+
+def test_a_hidden_train_is_found_again_by_the_whole_frame_search(tmp_path):
+    text = (SCENARIOS / "train-tracking.toml").read_text().replace(
+        "duration = 150.0", "duration = 125.0")
+    text += ("\n[[events]]\nat = 115.0\nset = { train_visible = 0.0 }\n"
+             "\n[[events]]\nat = 116.5\nset = { train_visible = 1.0 }\n")
+    path = tmp_path / "hidden.toml"
+    path.write_text(text)
+    result = run_scenario(load_scenario(path), tmp_path / "run", progress=False)
+    log = load_log(result.directory)
+    t, visible = log["t"], log["ctrl.visible"]
+    assert np.all(visible[(t > 115.1) & (t < 116.4)] == 0)  # lost while hidden
+    assert np.all(visible[(t > 116.7)] == 1)  # found at once, 0.9 m from where it vanished
+    late = t > 118.0
+    error = np.hypot(log["ctrl.singer_est_x"] - np.interp(log["ctrl.frame_t"], t,
+                                                           log["truth.train.0"]),
+                     log["ctrl.singer_est_y"] - np.interp(log["ctrl.frame_t"], t,
+                                                           log["truth.train.1"]))
+    assert np.max(error[late]) < 0.02  # and tracked again [m]

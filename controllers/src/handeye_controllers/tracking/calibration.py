@@ -43,6 +43,8 @@ class CalibrationTable:
                              f"{pixels.shape} and {positions.shape}")
         self._inside = LinearNDInterpolator(pixels, positions)
         self._outside = NearestNDInterpolator(pixels, positions)
+        self._back = LinearNDInterpolator(positions, pixels)
+        self._back_outside = NearestNDInterpolator(positions, pixels)
         design = np.column_stack([pixels, np.ones(len(pixels))])
         self._affine, *_ = np.linalg.lstsq(design, positions, rcond=None)
 
@@ -51,6 +53,14 @@ class CalibrationTable:
         value = self._inside(np.atleast_2d(pixel))[0]
         if np.any(np.isnan(value)):
             value = self._outside(np.atleast_2d(pixel))[0]
+        return np.asarray(value, dtype=float)
+
+    def to_image(self, position: FloatArray) -> FloatArray:
+        """Image point (2,) [px] of a workspace position (2,) [m]: the same table read the
+        other way (nearest node outside it)."""
+        value = self._back(np.atleast_2d(position))[0]
+        if np.any(np.isnan(value)):
+            value = self._back_outside(np.atleast_2d(position))[0]
         return np.asarray(value, dtype=float)
 
     def linear(self, pixel: FloatArray) -> FloatArray:

@@ -30,6 +30,7 @@ vision pipeline.
 from __future__ import annotations
 
 import math
+from typing import Literal
 
 import numpy as np
 
@@ -42,13 +43,15 @@ from handeye_controllers.tracking.singer import (
     SingerTracker,
 )
 from handeye_controllers.tracking.velocity import VelocityScaleSearch
-from handeye_controllers.vision import find_blob
+from handeye_controllers.tracking.window import GaussianWindow
+from handeye_controllers.vision import NOT_VISIBLE, Blob, find_blob
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
 from handeye_hal.errors import ConfigError
 from handeye_hal.types import (
     Command,
     CommandMode,
+    Frame,
     JointCommand,
     JointState,
     Observation,
@@ -88,8 +91,16 @@ class KalmanTrackingController(Controller):
         The planner's approach rate near the target at λ = 1 [1/s].
     target_channel, lamp_channel : int
         Colour channels of the target's light (red: 0) and the hand's lamp (blue: 2).
+    search : "square" or "gaussian"
+        The window around the expected image position: a square of half size ``window``,
+        or the paper's Gaussian table of pixels (section 2.4), shaped after
+        ``window_frames`` frames of tracking.
     window : int
-        Half size of the search window around the predicted image position [px].
+        Half size of the square window [px].
+    window_frames : int
+        Frames whose prediction errors set the Gaussian table's spread.
+    window_draws : int
+        Pixel offsets drawn for the Gaussian table.
     load : bool
         Drop objects into the waggon while tracking (needs a gripper).
     match_tolerance : float
@@ -141,7 +152,9 @@ class KalmanTrackingController(Controller):
                  reaction_time: float = 0.2, velocity_scale: float = 1.0, v_ref: float = 0.8,
                  a_ref: float = 2.0, gain_ref: float = 6.0, target_channel: int = 0,
                  lamp_channel: int = 2,
-                 window: int = 40, load: bool = False, match_tolerance: float = 0.01,
+                 search: Literal["square", "gaussian"] = "gaussian", window: int = 40,
+                 window_frames: int = 50, window_draws: int = 600, load: bool = False,
+                 match_tolerance: float = 0.01,
                  match_frames: int = 4, max_acceleration: float = 0.3,
                  reload_time: float = 1.0, fall_time: float = 0.1,
                  learn_reaction_time: bool = False,
@@ -181,7 +194,12 @@ class KalmanTrackingController(Controller):
         self.scale, self.v_ref, self.a_ref = velocity_scale, v_ref, a_ref
         self.gain_ref = gain_ref
         self.target_channel, self.lamp_channel = target_channel, lamp_channel
-        self.window = window
+        if window < 1 or window_frames < 2 or window_draws < 1:
+            raise ConfigError(f"expected window >= 1 px, window_frames >= 2 and window_draws "
+                              f">= 1, got {window}, {window_frames}, {window_draws}",
+                              path="window")
+        self.search, self.window = search, window
+        self.window_frames, self.window_draws = window_frames, window_draws
         if match_tolerance <= 0 or match_frames < 1 or max_acceleration <= 0:
             raise ConfigError("expected match_tolerance > 0 m, match_frames >= 1 and "
                               f"max_acceleration > 0 m/s², got {match_tolerance}, "
@@ -238,7 +256,10 @@ class KalmanTrackingController(Controller):
             "raw": RawTracker(),
         }
         self.planner: BoundedPlanner | None = None
-        self._predicted_pixel: FloatArray | None = None
+        self._expected_pixel: FloatArray | None = None  # where the next frame shows it [px]
+        self._gaussian: GaussianWindow | None = None
+        self._surprises: list[FloatArray] = []  # measured − expected image positions [px]
+        self._areas: list[float] = []
         self._matched = 0
         self._tracked_frames = 0
         self.lambda_search = VelocityScaleSearch(
@@ -261,6 +282,7 @@ class KalmanTrackingController(Controller):
         self._diag.update(phase=0.0, validating=0.0, visible=0.0,
                           reaction_time=self.reaction_time, releases=0.0, match_error=math.nan,
                           acceleration=math.nan, landing_error=math.nan,
+                          pixels_examined=math.nan, window_sigma=math.nan,
                           velocity_scale=self.scale,
                           trial_end=0.0, trial_scale=math.nan, grasp_time=math.nan,
                           reaching=0.0, rt_scale=self.scale, rt_end=0.0, rt_learned=math.nan,
@@ -317,18 +339,10 @@ class KalmanTrackingController(Controller):
         assert self.planner is not None
         if frame.sequence != self._sequence:
             self._sequence = frame.sequence
-            window = None
-            if self._predicted_pixel is not None:
-                window = (float(self._predicted_pixel[0]), float(self._predicted_pixel[1]),
-                          self.window)
-            light = find_blob(frame, channel=self.target_channel, window=window)
-            if not light.visible and window is not None:  # lost: search the whole frame
-                light = find_blob(frame, channel=self.target_channel)
+            light = self._find_target(frame)
             z = self.table.to_workspace(np.array([light.x, light.y])) if light.visible \
                 else None
             self._diag["visible"] = float(light.visible)
-            if light.visible:
-                self._predicted_pixel = np.array([light.x, light.y])
             self._learn_reaction_time(joints.q[:2], z)
             reaction_time = self._reaction_time()
             self._diag["reaction_time"] = reaction_time
@@ -341,6 +355,9 @@ class KalmanTrackingController(Controller):
                     self._diag[f"{name}_est_x"], self._diag[f"{name}_est_y"] = est
                     self._diag[f"{name}_pred_x"], self._diag[f"{name}_pred_y"] = pred
             self._diag["frame_t"] = frame.t
+            singer = self.trackers["singer"]
+            self._expected_pixel = self.table.to_image(singer.predict(self.frame_period)) \
+                if np.all(np.isfinite(singer.estimate)) and z is not None else None
             error = self._match_error(joints.q[:2], joints.t - frame.t)
             if self.load and self._learned():
                 self._count_match(error)
@@ -361,6 +378,37 @@ class KalmanTrackingController(Controller):
         position = self.planner.step(target, self.rig.control_period)
         return Command(joints=self._set_point(joints.q, position),
                        gripper_active=self._magnet(joints) if self.load else None)
+
+    def _find_target(self, frame: Frame) -> Blob:
+        """The target's light: in the window around where it is expected, else anywhere.
+
+        With ``search = "gaussian"`` the first ``window_frames`` frames use the square
+        window and collect how far the measured positions fall from the expected ones;
+        their spread, widened by the light's own size, then shapes the Gaussian table.
+        """
+        expected, light = self._expected_pixel, NOT_VISIBLE
+        examined = frame.image.shape[0] * frame.image.shape[1]
+        if expected is not None and self._gaussian is not None:
+            light = self._gaussian.find(frame, expected, channel=self.target_channel)
+            examined = self._gaussian.pixels
+        elif expected is not None:
+            light = find_blob(frame, channel=self.target_channel,
+                              window=(float(expected[0]), float(expected[1]), self.window))
+            examined = (2 * self.window) ** 2
+        if not light.visible:  # lost, or nothing expected yet: search the whole frame
+            light = find_blob(frame, channel=self.target_channel)
+            examined += frame.image.shape[0] * frame.image.shape[1]
+        self._diag["pixels_examined"] = float(examined)
+        if self.search == "gaussian" and self._gaussian is None and light.visible and \
+                expected is not None:
+            self._surprises.append(np.array([light.x, light.y]) - expected)
+            self._areas.append(light.area)
+            if len(self._surprises) >= self.window_frames:
+                spread = float(np.mean(np.square(self._surprises)))  # per axis [px²]
+                sigma = math.sqrt(spread + float(np.mean(self._areas)) / math.pi)
+                self._gaussian = GaussianWindow(sigma, self.window_draws, self._rng)
+                self._diag["window_sigma"] = sigma
+        return light
 
     def _reaction_time(self) -> float:
         if self.rt_search is None:

@@ -83,6 +83,11 @@ class TrainTrackingTask(Task):
         for name in ("cv", "raw"):
             out[f"estimation_ratio_{name}"] = out[f"estimation_rmse_m_{name}"] / out[
                 "estimation_rmse_m"]
+        if "ctrl.pixels_examined" in log:  # the cost of finding the light per frame
+            out["pixels_examined_mean"] = float(np.nanmean(log["ctrl.pixels_examined"][new]))
+            sigma = log["ctrl.window_sigma"]
+            if np.any(np.isfinite(sigma)):
+                out["window_sigma_px"] = float(np.nanmax(sigma))
         in_track = tracking & (t >= start)
         if "ctrl.reaching" in log:  # not the reaching trials for λ, which start far away
             in_track &= log["ctrl.reaching"] == 0
