@@ -248,6 +248,7 @@ class KalmanTrackingController(Controller):
         self._positions: list[FloatArray] = []
         self._goal: FloatArray | None = None
         self._sent_at = -math.inf
+        self._rest_since = math.inf  # when the arm came to rest at the node [s]
         self._sequence = -1
         self.table: CalibrationTable | None = None
         self.trackers: dict[str, SingerTracker | ConstantVelocityTracker | RawTracker] = {
@@ -304,10 +305,15 @@ class KalmanTrackingController(Controller):
             if not queue:
                 return self._next_phase(joints.q)
             self._goal = queue.pop(0)
-            self._sent_at = joints.t
+            self._sent_at, self._rest_since = joints.t, math.inf
             return Command(joints=self._set_point(joints.q, self._goal))
-        at_rest = not np.any(joints.dq)
-        if not at_rest or frame.t <= self._sent_at + 1e-9 or frame.sequence == self._sequence:
+        if np.any(joints.dq):
+            self._rest_since = math.inf
+            return Command()
+        self._rest_since = min(self._rest_since, joints.t)
+        # a frame exposed while the arm still moved shows the lamp where it was then
+        if frame.t < max(self._rest_since, self._sent_at + 1e-6) - 1e-9 or \
+                frame.sequence == self._sequence:
             return Command()
         self._sequence = frame.sequence
         lamp = find_blob(frame, channel=self.lamp_channel)
