@@ -182,17 +182,18 @@ def test_loading_is_scored_per_train_speed():
 
 def test_a_hidden_train_is_found_again_by_the_whole_frame_search(tmp_path):
     text = (SCENARIOS / "train-tracking.toml").read_text().replace(
-        "duration = 150.0", "duration = 125.0")
-    text += ("\n[[events]]\nat = 115.0\nset = { train_visible = 0.0 }\n"
-             "\n[[events]]\nat = 116.5\nset = { train_visible = 1.0 }\n")
+        "duration = 150.0", "duration = 140.0")
+    text += ("\n[[events]]\nat = 130.0\nset = { train_visible = 0.0 }\n"
+             "\n[[events]]\nat = 131.5\nset = { train_visible = 1.0 }\n")
     path = tmp_path / "hidden.toml"
     path.write_text(text)
     result = run_scenario(load_scenario(path), tmp_path / "run", progress=False)
     log = load_log(result.directory)
     t, visible = log["t"], log["ctrl.visible"]
-    assert np.all(visible[(t > 115.1) & (t < 116.4)] == 0)  # lost while hidden
-    assert np.all(visible[(t > 116.7)] == 1)  # found at once, 0.9 m from where it vanished
-    late = t > 118.0
+    assert np.all(visible[(t > 130.1) & (t < 131.4)] == 0)  # lost while hidden
+    assert np.all(visible[(t > 131.7)] == 1)  # found at once, 0.9 m from where it vanished
+    assert np.all(log["ctrl.phase"][t > 125.0] == 2)  # tracking well before the gap
+    late = t > 133.0
     error = np.hypot(log["ctrl.singer_est_x"] - np.interp(log["ctrl.frame_t"], t,
                                                            log["truth.train.0"]),
                      log["ctrl.singer_est_y"] - np.interp(log["ctrl.frame_t"], t,
