@@ -53,6 +53,17 @@ def test_calibration_table_against_a_single_linear_map():
     assert table_error < 0.003 and linear_error > 3 * table_error  # [m]
 
 
+def test_calibration_table_round_trip():
+    nodes = grid_nodes(16, 8, np.array([0.1, 0.1]), np.array([2.9, 1.9]))
+    table = CalibrationTable(world_to_pixel(nodes) - CENTRE, nodes)
+    rng = np.random.default_rng(2)
+    for x in rng.uniform([0.15, 0.15], [2.85, 1.85], (50, 2)):
+        np.testing.assert_allclose(table.to_workspace(table.to_image(x)), x, atol=2e-3)
+    for x in nodes:  # exact at the nodes, both ways
+        np.testing.assert_allclose(table.to_image(x), world_to_pixel(x)[0] - CENTRE,
+                                   atol=1e-9)
+
+
 @pytest.mark.parametrize("scale", [1.0, 1.5])
 def test_planner_lags_a_steady_target_by_a_time_independent_of_its_speed(scale):
     lags = []
