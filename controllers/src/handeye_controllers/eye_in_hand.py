@@ -98,7 +98,7 @@ class EyeInHandController(Controller):
     requires = frozenset({"robot", "camera"})
 
     def __init__(self, rig: RigDescription, *, hidden: int = 27,
-                 granularity: tuple[int, ...] = (12, 24), null_samples: bool = True,
+                 granularity: tuple[int, ...] = (24,), null_samples: bool = True,
                  tolerance: float = 8.0, area_tolerance: float = 0.05, perfect: float = 2.0,
                  evaluations_per_sample: int = 100,
                  learning: Literal["inline", "background"] = "inline",
