@@ -68,6 +68,7 @@ def cycle_rate(joints: int, cycles: int) -> dict[str, float]:
                            period=0.001)
     encoder = CanEncoderDriver(interface="virtual", channel=channel, node_ids=node_ids)
     valves = valve.devices.valves
+    assert valves is not None
     valves.activate()
     p = np.full(2 * joints, 2.2e5)
     start = time.perf_counter()
@@ -92,18 +93,17 @@ def main() -> None:
     args = parser.parse_args()
     duration = 2 * math.pi if args.short else 10 * math.pi
     cycles = 100 if args.short else 2000
-    figures = {"scenario": scenario_ratio(duration),
-               "rates": [cycle_rate(1, cycles), cycle_rate(5, cycles)]}
+    s = scenario_ratio(duration)
+    rates = [cycle_rate(1, cycles), cycle_rate(5, cycles)]
     if args.json:
-        print(json.dumps(figures, indent=2))
+        print(json.dumps({"scenario": s, "rates": rates}, indent=2))
         return
-    s = figures["scenario"]
     print("SoftArm PID scenario, lock-step over a virtual bus"
           + (" (short run: not a measurement)" if args.short else ""))
     print(f"  in-process {s['in_process_s']:.2f} s, through CAN {s['can_s']:.2f} s: "
           f"ratio {s['ratio']:.2f}x, {s['added_per_period_ms']:.2f} ms added per period "
           f"({100 * s['added_share_of_20ms']:.1f} % of 20 ms)")
-    for r in figures["rates"]:
+    for r in rates:
         print(f"  {r['joints']} joint(s): {r['lockstep_cycles_per_s']:.0f} lock-step cycles/s "
               f"(plant 1 ms per cycle); bus limit at 1 Mbit/s "
               f"{r['bus_limit_cycles_per_s_1Mbit']:.0f} cycles/s")

@@ -59,8 +59,12 @@ def run(trials: int, budget: int, seed: int) -> dict[str, dict[str, dict[str, fl
         for method in METHODS:
             wins, evaluations = 0, []
             for w0 in starts:
-                result = minimize(lambda w, net=net, x=x, y=y: net.error_and_gradient(w, x, y),
-                                  w0, method, target=target, max_evaluations=budget)
+                def objective(w: np.ndarray, net: Network = net, x: np.ndarray = x,
+                              y: np.ndarray = y) -> tuple[float, np.ndarray]:
+                    return net.error_and_gradient(w, x, y)
+
+                result = minimize(objective, w0, method, target=target,
+                                  max_evaluations=budget)
                 if result.reached_target:
                     wins += 1
                     evaluations.append(result.evaluations)
