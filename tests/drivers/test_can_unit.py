@@ -108,6 +108,45 @@ def test_watchdog_faults_the_unit_and_reset_brings_it_back(unit):
     encoder.close()
 
 
+def fault_by_watchdog(channel):
+    """Run a host that stops commanding, so the unit's watchdog faults it; leave it so."""
+    valve, encoder = drivers(channel, watchdog_periods=5)
+    valve.devices.valves.activate()
+    valve.devices.valves.set_pressures([2.5e5, 1.9e5])
+    for _ in range(9):
+        valve.step(0.02)
+    encoder.close()
+    return valve
+
+
+def test_a_unit_left_in_fault_is_reset_by_the_next_host(unit, caplog):
+    units, channel = unit
+    old = fault_by_watchdog(channel)
+    assert units.state_of(1) == "fault"
+    old.close()  # the old host leaves the unit as it was
+    assert units.state_of(1) == "fault"
+    valve, encoder = drivers(channel)
+    try:
+        assert "was in FAULT at start" in caplog.text
+        v = valve.devices.valves
+        v.activate()
+        v.set_pressures([2.5e5, 1.9e5])
+        valve.step(0.02)
+        assert units.state_of(1) == "active" and v.status().state.value == "active"
+    finally:
+        valve.close()
+        encoder.close()
+
+
+def test_a_unit_that_stays_in_fault_stops_the_run_with_a_clear_error(unit, monkeypatch):
+    units, channel = unit
+    old = fault_by_watchdog(channel)
+    old.close()
+    monkeypatch.setattr(units, "_control", lambda node, control: None)  # deaf to resets
+    with pytest.raises(DeviceInitializationError, match="stays in FAULT after a fault reset"):
+        drivers(channel)
+
+
 def test_lost_master_heartbeat_puts_the_unit_in_its_safe_state(unit):
     units, channel = unit
     valve, encoder = drivers(channel, master_timeout=0.15)

@@ -180,6 +180,7 @@ class CanLink:
                 node.sdo[0x1017].raw = round(heartbeat_time * 1e3)
                 node.sdo[0x1016][1].raw = (od.MASTER_NODE_ID << 16) | round(master_timeout * 1e3)
                 supply = float(node.sdo[0x2002].raw)
+                self._clear_fault(nid, node)
                 node.sdo[0x6040].raw = ControlBit.ENABLE
             except canopen.SdoCommunicationError as exc:
                 raise DeviceTimeoutError(f"node {nid} does not answer SDO requests: {exc}; "
@@ -192,6 +193,24 @@ class CanLink:
         self.network.nmt.send_command(0x01)
         self.wait_for_answers(cycle=0)
         return supply
+
+    @staticmethod
+    def _clear_fault(nid: int, node: Any) -> None:
+        """A unit still in FAULT from an earlier session (say, a host that died and let its
+        heartbeat stop) would ignore the enable and leave the run with dead valves: reset it,
+        say so, and refuse to go on if it stays in FAULT."""
+        status = int(node.sdo[0x6041].raw)
+        if not status & od.StatusBit.FAULT:
+            return
+        log.warning("node %d was in FAULT at start (status 0x%04X, error register 0x%02X); "
+                    "resetting it", nid, status, int(node.sdo[0x1001].raw))
+        for control in (0, ControlBit.FAULT_RESET, 0):  # a rising edge of the reset bit
+            node.sdo[0x6040].raw = control
+        status = int(node.sdo[0x6041].raw)
+        if status & od.StatusBit.FAULT:
+            raise DeviceInitializationError(
+                f"node {nid} stays in FAULT after a fault reset (status 0x{status:04X}); "
+                "see the unit's log (the output of `handeye valve serve`) and restart it")
 
     def status_word(self, nid: int) -> int:
         return struct.unpack("<hhH", self.latest(od.TPDO1_BASE + nid)[1])[2]
