@@ -29,6 +29,7 @@ vision pipeline.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Literal
 
@@ -37,6 +38,7 @@ import numpy as np
 from handeye_controllers.tracking.calibration import CalibrationTable, grid_nodes
 from handeye_controllers.tracking.planner import BoundedPlanner
 from handeye_controllers.tracking.reaction_time import ReactionTimeSearch
+from handeye_controllers.tracking.release import ReleaseRule
 from handeye_controllers.tracking.singer import (
     ConstantVelocityTracker,
     RawTracker,
@@ -200,15 +202,14 @@ class KalmanTrackingController(Controller):
                               path="window")
         self.search, self.window = search, window
         self.window_frames, self.window_draws = window_frames, window_draws
-        if match_tolerance <= 0 or match_frames < 1 or max_acceleration <= 0:
-            raise ConfigError("expected match_tolerance > 0 m, match_frames >= 1 and "
-                              f"max_acceleration > 0 m/s², got {match_tolerance}, "
-                              f"{match_frames}, {max_acceleration}", path="load")
-        self.load, self.match_tolerance, self.match_frames = load, match_tolerance, match_frames
-        self.max_acceleration, self.reload_time = max_acceleration, reload_time
-        if fall_time < 0:
-            raise ConfigError(f"must be >= 0 s, got {fall_time}", path="fall_time")
-        self.fall_time = fall_time
+        self.load = load
+        self._new_release = functools.partial(
+            ReleaseRule, tolerance=match_tolerance, frames=match_frames,
+            max_acceleration=max_acceleration, reload_time=reload_time, fall_time=fall_time)
+        try:
+            self._new_release()
+        except ValueError as exc:
+            raise ConfigError(str(exc), path="match_tolerance") from exc
         if min(rt_rounds, rt_images, rt_repeats) < 1 or rt_perturbation <= 0 or not (
                 0 < rt_shrink <= 1):
             raise ConfigError("expected rt_rounds, rt_images, rt_repeats >= 1, "
@@ -261,7 +262,7 @@ class KalmanTrackingController(Controller):
         self._gaussian: GaussianWindow | None = None
         self._surprises: list[FloatArray] = []  # measured − expected image positions [px]
         self._areas: list[float] = []
-        self._matched = 0
+        self.release = self._new_release()
         self._tracked_frames = 0
         self.lambda_search = VelocityScaleSearch(
             self.velocity_scales, trials=self.lambda_trials, alpha=self.alpha,
@@ -275,7 +276,6 @@ class KalmanTrackingController(Controller):
         self._pass_images = 0  # images of the current detector pass still to score
         self.rt_table: dict[float, float] = {}  # λ -> learned RT [s]
         self._rt_for = self.scale  # the λ the running RT search is for
-        self._released_at: float | None = None
         self._diag = {k: math.nan for k in (
             "lamp_map_x", "lamp_map_y", "lamp_linear_x", "lamp_linear_y", "singer_est_x",
             "singer_est_y", "singer_pred_x", "singer_pred_y", "cv_est_x", "cv_est_y",
@@ -366,7 +366,8 @@ class KalmanTrackingController(Controller):
                 if np.all(np.isfinite(singer.estimate)) and z is not None else None
             error = self._match_error(joints.q[:2], joints.t - frame.t)
             if self.load and self._learned():
-                self._count_match(error)
+                self.release.count(error, self._diag["acceleration"],
+                                   self._diag["visible"] > 0)
         else:
             error = None
         self._diag["trial_end"] = 0.0
@@ -531,35 +532,15 @@ class KalmanTrackingController(Controller):
                 self._diag["velocity_scale"] = search.best
         return None
 
-    def _count_match(self, error: float) -> None:
-        """After a new frame: is the hand where the waggon is now, and is it not turning?"""
-        calm = self._diag["acceleration"] < self.max_acceleration
-        visible = self._diag["visible"] > 0
-        self._matched = self._matched + 1 if visible and calm and \
-            error < self.match_tolerance else 0
-
     def _magnet(self, joints: JointState) -> bool:
-        """The magnet's state: off for ``reload_time`` after each release.
-
-        A release also needs the object to land on the waggon: the object keeps the hand's
-        velocity for ``fall_time``, while the waggon goes on as the Singer filter predicts.
-        """
-        t = joints.t
-        if self._released_at is not None:
-            if t - self._released_at < self.reload_time:
-                return False
-            self._released_at = None
-            self._matched = 0
-        if self._matched >= self.match_frames:
-            singer = self.trackers["singer"]
-            landing = joints.q[:2] + joints.dq[:2] * self.fall_time
-            waggon = singer.predict(t - self._diag["frame_t"] + self.fall_time)
-            self._diag["landing_error"] = error = float(np.linalg.norm(landing - waggon))
-            if error < self.match_tolerance:
-                self._released_at = t
-                self._diag["releases"] += 1
-                return False
-        return True
+        """The magnet's state (:class:`~handeye_controllers.tracking.release.ReleaseRule`)."""
+        singer = self.trackers["singer"]
+        since_frame = joints.t - self._diag["frame_t"]
+        hold = self.release.magnet(joints.t, joints.q[:2], joints.dq[:2],
+                                   lambda dt: singer.predict(since_frame + dt))
+        self._diag.update(landing_error=self.release.landing_error,
+                          releases=float(self.release.releases))
+        return hold
 
     def _planner(self, position: FloatArray, scale: float) -> BoundedPlanner:
         return BoundedPlanner(position, scale=scale, v_ref=self.v_ref, a_ref=self.a_ref,
