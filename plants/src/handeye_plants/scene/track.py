@@ -1,10 +1,10 @@
 """The model train's closed track and its speed profile.
 
 The track is an exact straight stretch along the bottom of the 3 × 2 m workspace, where
-learning passes are made, closed by an irregular cubic spline through control points that
-leaves and rejoins the straight tangentially. The speed along it is the configured top
-speed, lowered where the curvature would exceed the normal acceleration limit
-(``v ≤ √(a_n / κ)``) and blended with a tangential acceleration limit.
+learning passes are made, closed by an irregular quintic spline through control points
+that leaves and rejoins the straight tangentially and with zero curvature. The speed along
+it is the configured top speed, lowered where the curvature would exceed the normal
+acceleration limit (``v ≤ √(a_n / κ)``) and blended with a tangential acceleration limit.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import make_interp_spline
 
 from handeye_hal.arrays import FloatArray
 
@@ -57,12 +57,15 @@ class Track:
         line = np.linalg.norm(end - start)
         tangent = (end - start) / line
         straight = start + np.outer(np.arange(0.0, line, spacing), tangent)
-        # the curve: chord-length parameter, clamped so it leaves and rejoins along the line
+        # the curve: a quintic spline on the chord length that leaves and rejoins the line
+        # with its direction and zero curvature, so the normal acceleration never jumps
+        # (a cubic can only match the direction; the waggon then swerved at once)
         knots = np.vstack([end, CURVE_POINTS, start])
         u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(knots, axis=0), axis=1))])
-        curve = CubicSpline(u, knots, bc_type=((1, tangent), (1, tangent)))
+        joint = [(1, tangent), (2, np.zeros(2))]
+        curve = make_interp_spline(u, knots, k=5, bc_type=(joint, joint))
         fine = np.linspace(0.0, u[-1], int(u[-1] / spacing * 2) + 1)
-        d1, d2 = curve(fine, 1), curve(fine, 2)
+        d1, d2 = curve(fine, nu=1), curve(fine, nu=2)
         bend = (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0]) / np.linalg.norm(d1, axis=1) ** 3
         self._xy = np.vstack([straight, curve(fine)])
         steps = np.linalg.norm(np.diff(self._xy, axis=0), axis=1)
