@@ -85,15 +85,20 @@ def test_missing_unit_times_out_with_a_clear_error():
         drivers("nobody-here", timeout=0.3)
 
 
+def fault_by_watchdog(channel):
+    """A host that stops commanding, so the unit's watchdog faults it: (valve, encoder)."""
+    valve, encoder = drivers(channel, watchdog_periods=5)
+    valve.devices.valves.activate()
+    valve.devices.valves.set_pressures([2.5e5, 1.9e5])
+    for _ in range(9):  # one SYNC with the set-points, then SYNCs without any
+        valve.step(0.02)
+    return valve, encoder
+
+
 def test_watchdog_faults_the_unit_and_reset_brings_it_back(unit):
     units, channel = unit
-    valve, encoder = drivers(channel, watchdog_periods=5)
+    valve, encoder = fault_by_watchdog(channel)
     v = valve.devices.valves
-    v.activate()
-    v.set_pressures([2.5e5, 1.9e5])
-    valve.step(0.02)
-    for _ in range(8):  # SYNCs without set-points: the master stopped commanding
-        valve.step(0.02)
     assert units.state_of(1) == "fault"
     assert wait_until(lambda: any(code == od.EMCY_CODES["rpdo_timeout"]
                                   for _, code, _ in valve.link.emcy))
@@ -108,21 +113,11 @@ def test_watchdog_faults_the_unit_and_reset_brings_it_back(unit):
     encoder.close()
 
 
-def fault_by_watchdog(channel):
-    """Run a host that stops commanding, so the unit's watchdog faults it; leave it so."""
-    valve, encoder = drivers(channel, watchdog_periods=5)
-    valve.devices.valves.activate()
-    valve.devices.valves.set_pressures([2.5e5, 1.9e5])
-    for _ in range(9):
-        valve.step(0.02)
-    encoder.close()
-    return valve
-
-
 def test_a_unit_left_in_fault_is_reset_by_the_next_host(unit, caplog):
     units, channel = unit
-    old = fault_by_watchdog(channel)
+    old, old_encoder = fault_by_watchdog(channel)
     assert units.state_of(1) == "fault"
+    old_encoder.close()
     old.close()  # the old host leaves the unit as it was
     assert units.state_of(1) == "fault"
     valve, encoder = drivers(channel)
@@ -140,7 +135,8 @@ def test_a_unit_left_in_fault_is_reset_by_the_next_host(unit, caplog):
 
 def test_a_unit_that_stays_in_fault_stops_the_run_with_a_clear_error(unit, monkeypatch):
     units, channel = unit
-    old = fault_by_watchdog(channel)
+    old, old_encoder = fault_by_watchdog(channel)
+    old_encoder.close()
     old.close()
     monkeypatch.setattr(units, "_control", lambda node, control: None)  # deaf to resets
     with pytest.raises(DeviceInitializationError, match="stays in FAULT after a fault reset"):

@@ -110,9 +110,14 @@ def test_blob_features_are_exact_on_synthetic_images():
     assert not find_blob(synthetic((40, -25), 30), window=(-200, 200, 20)).visible
 
 
+def ideal_plant():
+    """An OSCAR plant with every lens effect and the positioning error switched off."""
+    return OscarPlant(tilt=False, offset=False, distortion=False, blur=False, noise=False,
+                      positioning_error=0.0)
+
+
 def test_the_camera_sees_the_object_at_the_centre_from_straight_above():
-    plant = OscarPlant(tilt=False, offset=False, distortion=False, blur=False, noise=False,
-                       positioning_error=0.0)
+    plant = ideal_plant()
     plant.place_object(0.8, 0.1)
     plant.place_robot(inverse_kinematics([0.8, 0.1, 0.3]))
     blob = find_blob(plant.frame())
@@ -202,8 +207,7 @@ def test_camera_rotation_is_applied_and_recovery_is_measured(tmp_path):
 
 
 def test_a_rotated_camera_turns_the_image():
-    plant = OscarPlant(tilt=False, offset=False, distortion=False, blur=False, noise=False,
-                       positioning_error=0.0)
+    plant = ideal_plant()
     plant.place_object(0.85, 0.0)
     plant.place_robot(inverse_kinematics([0.8, 0.0, 0.3]))
     before = find_blob(plant.frame())

@@ -35,7 +35,7 @@ from handeye_controllers.learning.learner import (
 )
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
-from handeye_controllers.vision import Blob, find_blob
+from handeye_controllers.vision import Blob, FrameAfterRest, find_blob
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
 from handeye_hal.errors import ConfigError
@@ -146,8 +146,7 @@ class EyeInHandController(Controller):
                 self._seed_null_samples()
         # (θ, ξ) before the last move, and its set-point
         self._pending: tuple[FloatArray, Blob, FloatArray] | None = None
-        self._last_sequence = -1
-        self._stopped_at = -math.inf
+        self._frames = FrameAfterRest()
         self._moves = 0
         self._last_blob = Blob(visible=False)
 
@@ -173,15 +172,8 @@ class EyeInHandController(Controller):
         frame, joints = observation.frame, observation.joints
         goal = reference.target if reference.target is not None and \
             reference.target.size >= 3 else DEFAULT_GOAL
-        if np.any(np.abs(joints.dq) > 1e-9):
-            self._stopped_at = math.inf
+        if not self._frames.take(joints, frame):  # act on frames exposed at rest only
             return Command()
-        if self._stopped_at == math.inf:
-            self._stopped_at = joints.t
-        # act on the first frame exposed after the arm came to rest
-        if frame.sequence == self._last_sequence or frame.t < self._stopped_at - 1e-9:
-            return Command()
-        self._last_sequence = frame.sequence
         theta = joints.q
         blob = find_blob(frame)
         self._last_blob = blob

@@ -46,7 +46,7 @@ from handeye_controllers.tracking.singer import (
 )
 from handeye_controllers.tracking.velocity import VelocityScaleSearch
 from handeye_controllers.tracking.window import GaussianWindow
-from handeye_controllers.vision import NOT_VISIBLE, Blob, find_blob
+from handeye_controllers.vision import NOT_VISIBLE, Blob, FrameAfterRest, find_blob
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
 from handeye_hal.errors import ConfigError
@@ -249,7 +249,7 @@ class KalmanTrackingController(Controller):
         self._positions: list[FloatArray] = []
         self._goal: FloatArray | None = None
         self._sent_at = -math.inf
-        self._rest_since = math.inf  # when the arm came to rest at the node [s]
+        self._frames = FrameAfterRest()  # calibration and validation look only at rest
         self._sequence = -1
         self.table: CalibrationTable | None = None
         self.trackers: dict[str, SingerTracker | ConstantVelocityTracker | RawTracker] = {
@@ -305,17 +305,11 @@ class KalmanTrackingController(Controller):
             if not queue:
                 return self._next_phase(joints.q)
             self._goal = queue.pop(0)
-            self._sent_at, self._rest_since = joints.t, math.inf
+            self._frames.expect_motion()
             return Command(joints=self._set_point(joints.q, self._goal))
-        if np.any(joints.dq):
-            self._rest_since = math.inf
-            return Command()
-        self._rest_since = min(self._rest_since, joints.t)
         # a frame exposed while the arm still moved shows the lamp where it was then
-        if frame.t < max(self._rest_since, self._sent_at + 1e-6) - 1e-9 or \
-                frame.sequence == self._sequence:
+        if not self._frames.take(joints, frame):
             return Command()
-        self._sequence = frame.sequence
         lamp = find_blob(frame, channel=self.lamp_channel)
         if lamp.visible:
             pixel = np.array([lamp.x, lamp.y])
@@ -336,6 +330,7 @@ class KalmanTrackingController(Controller):
         else:
             self.phase = TRACK
             self.planner = self._planner(q[:2], self.scale)
+            self._sequence = self._frames.sequence  # tracking starts with the next frame
         self._diag["phase"] = float(self.phase)
         return Command()
 
