@@ -9,6 +9,7 @@ import pytest
 from handeye_controllers.vision import find_blob
 from handeye_hal.errors import ConfigError
 from handeye_hal.runner import build, run_scenario
+from handeye_hal.recording import load_log
 from handeye_hal.scenario import load_scenario
 from handeye_hal.types import Frame
 from handeye_plants.oscar import OscarPlant, forward_kinematics, inverse_kinematics, tool_pose
@@ -161,9 +162,10 @@ def test_the_controller_learns_to_position_within_150_goals(tmp_path):
     scenario = load_scenario(SCENARIOS / "oscar-positioning.toml",
                              ["task.goals=150", "task.last=50"])
     m = run_scenario(scenario, tmp_path / "run", progress=False).metrics
-    # from starts 5-20 cm above and up to 8 cm beside the grasp position
-    assert m["error_step1_m"] < 0.08 and m["error_step2_m"] < 0.05
-    assert m["error_step2_m"] < 0.8 * m["error_step1_m"]
+    # from starts 5-20 cm above and up to 8 cm beside the grasp position (10 mm and 8 mm
+    # after 150 goals; 5 and 4 mm after 800)
+    assert m["error_step1_m"] < 0.02 and m["error_step2_m"] < 0.015
+    assert m["error_step2_m"] < m["error_step1_m"]
 
 
 def test_the_goal_image_is_what_the_camera_sees_from_the_grasp_position():
@@ -193,6 +195,67 @@ def test_null_samples_initialise_the_hypercube():
     assert len(EyeInHandController(plant.devices.describe(0.04), null_samples=False)
                ._learners[0].memory) == 0
     plant.close()
+
+
+def approach(controller, plant, moves):
+    """Let ``controller`` make ``moves`` moves on ``plant``, each finished before the next."""
+    from handeye_hal.types import JointState, Observation, Reference
+
+    reference = Reference(t=0.0, target=np.array([0.0, 0.0, 11000.0]))
+    made = 0
+    while made < moves:
+        plant.step(0.04)  # a new frame, exposed at rest
+        q = plant.trajectory.q.copy()
+        observation = Observation(t=plant.time, frame=plant.frame(),
+                                  joints=JointState(t=plant.time, q=q, dq=np.zeros(3)))
+        command = controller.step(observation, reference)
+        assert command.joints is not None, "the goal was reached before the last move"
+        plant.place_robot(command.joints.values)  # the move, finished at once
+        made += 1
+    return made
+
+
+def test_every_pair_of_rests_of_an_approach_is_a_learning_sample():
+    from handeye_controllers.eye_in_hand import STEP_SCALE, EyeInHandController
+
+    def samples_after_three_moves(combine):
+        plant = ideal_plant()
+        plant.place_object(0.8, 0.0)
+        plant.place_robot(inverse_kinematics([0.85, 0.05, 0.45]))
+        controller = EyeInHandController(plant.devices.describe(0.04), null_samples=False,
+                                         exploration=0.02, combine_moves=combine,
+                                         granularity=(10000,), tolerance=0.1)
+        # an untrained network's moves could lose the object: small random moves instead
+        controller._learners[0].set_weights(np.zeros(controller.network.n_weights))
+        rests = [plant.trajectory.q.copy()]
+        for _ in range(3):
+            approach(controller, plant, 1)
+            rests.append(plant.trajectory.q.copy())
+        approach(controller, plant, 1)  # sees where the third move ended
+        x, y = controller._learners[0].memory.arrays()
+        plant.close()
+        return rests, y * STEP_SCALE
+
+    rests, moves = samples_after_three_moves(combine=True)
+    expected = [rests[j] - rests[i] for j in range(1, 4) for i in range(j)]
+    assert len(moves) == 6  # n(n−1)/2 forward pairs of four rests
+    for move in expected:  # θ[0] → θ[3] is among them, and so on
+        assert np.min(np.abs(moves - move).max(axis=1)) < 1e-12
+    _, consecutive = samples_after_three_moves(combine=False)
+    assert len(consecutive) == 3
+
+
+def test_the_task_waits_for_the_controller_to_see_the_last_move(tmp_path):
+    # with settle, every goal's last move is learned from; without, the next start hides it
+    def samples(settle):
+        scenario = load_scenario(SCENARIOS / "oscar-positioning.toml",
+                                 ["task.goals=6", "task.last=6", f"task.settle={settle}",
+                                  "controller.null_samples=false",
+                                  "controller.combine_moves=false"])
+        run_scenario(scenario, tmp_path / f"run{settle}", progress=False)
+        return load_log(tmp_path / f"run{settle}")["ctrl.samples"][-1]
+
+    assert samples(0.1) > samples(0.0)
 
 
 def test_camera_rotation_is_applied_and_recovery_is_measured(tmp_path):
@@ -229,6 +292,29 @@ def test_icann_2d_trials_complete(tmp_path):
                 "cycles_to_reach_after_rotation", "moves_after_rotation"):
         assert 0 < m[key] < 60, (key, m[key])
     assert m["moves_second_trial"] <= m["cycles_to_first_reach"]  # it has learned
+
+
+def test_every_icann_trial_starts_from_home_with_the_object_in_one_place():
+    from handeye_hal.types import Command, JointState, Observation, Reference
+    from handeye_plants.oscar.task2d import Icann2DTask
+
+    plant = OscarPlant(altitude=0.35, tilt=False, offset=False, distortion=False,
+                       blur=False, noise=False, positioning_error=0.0)
+    task = Icann2DTask()
+    task.reset(plant.devices.describe(0.04), np.random.default_rng(0), plant)
+    home, place = plant.trajectory.q.copy(), plant.object.copy()
+    assert plant.tool_pose()[2, 3] == pytest.approx(0.35, abs=1e-6)  # home is at altitude
+    for trial in (1, 2, 3):
+        plant.place_robot(home + np.array([0.1 * trial, 0.0, -0.05]))  # wherever it went
+        plant.place_object(*plant.tool_pose()[:2, 3])  # ... it ended above the object
+        plant.step(0.04)
+        joints = JointState(t=plant.time, q=plant.trajectory.q[[0, 2]], dq=np.zeros(2))
+        task.update(Observation(t=plant.time, joints=joints, frame=plant.frame()),
+                    Reference(t=plant.time), Command(), {})
+        assert task.signals()["trial"] == trial
+        np.testing.assert_allclose(plant.trajectory.q, home, atol=1e-12)
+        np.testing.assert_allclose(plant.object, place, atol=1e-12)
+    plant.close()
 
 
 def test_constant_altitude_robot_keeps_the_hand_height():

@@ -12,9 +12,10 @@ Learning samples come from the moves themselves by *input adjustment* (eq. 4.3):
 Δθ took the observation ξ[i] to ξ[i+1]; had the object been at
 ``ξ[i] − R·(ξ[i+1] − ξd)`` (R: the image rotation of the move, from Δθ1), the same Δθ would
 have reached the goal, so ``(ξ[i] − R(ξ[i+1] − ξd) − ξd, θ2[i], θ3[i]) → Δθ`` is a sample of
-the ideal controller (in image errors: ``e[i] − R·e[i+1]``). Samples of moves that ended
-close to the goal are "perfect" (quality 0) and replace "imperfect" ones (quality 1) in a
-hypercube of bins. Null-samples ``(0, 0, 0, θ2, θ3) → 0`` (no image error, no move; when
+the ideal controller (in image errors: ``e[i] − R·e[i+1]``). Every pair of rests i < j of
+one approach gives such a sample (thesis 4.2.2), not only consecutive ones. Samples of
+moves that ended close to the goal are "perfect" (quality 0) and replace "imperfect" ones
+(quality 1) in a hypercube of bins. Null-samples ``(0, 0, 0, θ2, θ3) → 0`` (no image error, no move; when
 enabled) initialise the hypercube, one in each (θ2, θ3) bin within the joint limits, as in
 thesis figure 4.9, and are added again at every reached goal. Learners of different
 granularity can run side by side; the one that fits the newest samples best drives.
@@ -83,6 +84,11 @@ class EyeInHandController(Controller):
         ... and |A − A_d|/A_d below this [1].
     perfect : float
         A move is "perfect" when it ended within this many times the tolerance.
+    combine_moves : bool
+        Learn from every pair of rests of one approach, not only from consecutive ones
+        (thesis 4.2.2: n moves make n(n−1)/2 forward samples; θ[0] → θ[2] is a move too).
+        The combined moves end where the approach ended, near the goal, so they are the
+        "perfect" samples of large errors.
     evaluations_per_sample : int
         Training evaluations after each new sample.
     learning : "inline" or "background"
@@ -100,10 +106,11 @@ class EyeInHandController(Controller):
     def __init__(self, rig: RigDescription, *, hidden: int = 27,
                  granularity: tuple[int, ...] = (24,), null_samples: bool = True,
                  tolerance: float = 8.0, area_tolerance: float = 0.05, perfect: float = 2.0,
+                 combine_moves: bool = True,
                  evaluations_per_sample: int = 100,
                  learning: Literal["inline", "background"] = "inline",
                  exploration: float = 0.06, exploration_samples: float = 400.0,
-                 max_step: float = 0.2) -> None:
+                 max_step: float = 1.0) -> None:
         super().__init__(rig)
         if CommandMode.POSITION not in rig.command_modes:
             raise ConfigError("needs a robot that takes position set-points")
@@ -123,6 +130,7 @@ class EyeInHandController(Controller):
         self.tolerance = tolerance
         self.area_tolerance = area_tolerance
         self.perfect = perfect
+        self.combine_moves = combine_moves
         self.evaluations = evaluations_per_sample
         self.learning = learning
         self.exploration = exploration
@@ -144,8 +152,9 @@ class EyeInHandController(Controller):
             self._recent = FifoMemory(5, 3, capacity=50)
             if self.null_samples:
                 self._seed_null_samples()
-        # (θ, ξ) before the last move, and its set-point
-        self._pending: tuple[FloatArray, Blob, FloatArray] | None = None
+        self._pending: FloatArray | None = None  # the last move's set-point
+        # (θ, ξ) at each rest of the current approach, joined by the controller's own moves
+        self._chain: list[tuple[FloatArray, Blob]] = []
         self._frames = FrameAfterRest()
         self._moves = 0
         self._last_blob = Blob(visible=False)
@@ -177,15 +186,22 @@ class EyeInHandController(Controller):
         theta = joints.q
         blob = find_blob(frame)
         self._last_blob = blob
-        if self._pending is not None and blob.visible:
-            before, seen, target = self._pending
-            # Ended where it was sent (within the robot's positioning error)? Otherwise the
-            # arm was moved by something else (a new start) and the move teaches nothing.
-            if np.all(np.abs(theta - target) < SAME_MOVE):
-                self._learn(before, seen, theta, blob, goal)
+        # Ended where it was sent (within the robot's positioning error)? Otherwise the arm
+        # was moved by something else (a new start) and the moves before teach nothing.
+        continued = self._pending is not None and bool(
+            np.all(np.abs(theta - self._pending) < SAME_MOVE))
         self._pending = None
+        if not continued:
+            self._chain = []
         if not blob.visible:
+            self._chain = []
             return Command()
+        if self.combine_moves:
+            for before in self._chain:  # every earlier rest of this approach to here
+                self._learn(*before, theta, blob, goal)
+        elif self._chain:
+            self._learn(*self._chain[-1], theta, blob, goal)
+        self._chain.append((theta.copy(), blob))
         if self._reached(blob, goal):
             if self.null_samples:
                 self._add(np.array([0.0, 0.0, 0.0, theta[1], theta[2]]), np.zeros(3), 0.0)
@@ -202,7 +218,7 @@ class EyeInHandController(Controller):
         limits = self.rig.joint_limits
         assert limits is not None
         target = np.clip(theta + delta, limits.lower, limits.upper)
-        self._pending = (theta.copy(), blob, target)
+        self._pending = target
         self._moves += 1
         return Command(joints=JointCommand(CommandMode.POSITION, target))
 

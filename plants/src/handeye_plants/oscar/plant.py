@@ -157,7 +157,10 @@ class OscarPlant(Plant):
 
     def reset(self, seed: int | None = None) -> None:
         self._rng = np.random.default_rng(seed)
-        self.trajectory = TrajectoryGenerator(HOME, np.full(3, self.max_velocity),
+        home = HOME.copy()
+        if self.altitude:  # the hand starts at the height it keeps
+            home[1] = self.shoulder_for(home[2])
+        self.trajectory = TrajectoryGenerator(home, np.full(3, self.max_velocity),
                                               self.accel_time)
         self._error = np.zeros(3)
         self._error5 = 0.0

@@ -54,6 +54,10 @@ class PositioningTask(Task):
         (lowest, highest) start height above the table [m].
     timeout : float
         Longest time for one goal [s].
+    settle : float
+        Time the arm stays where the last move of a goal ended before the next goal begins
+        [s]: long enough for the controller to take a frame exposed there, so it learns
+        from the last move too (moves it starts meanwhile are cut off by the next start).
     last : int
         Goals at the end the metrics average over.
     rotate_after : int
@@ -73,7 +77,8 @@ class PositioningTask(Task):
     def __init__(self, *, goals: int = 800, steps: int = 3, grasp_height: float = 0.30,
                  reach: tuple[float, float] = (0.65, 0.9), sweep: float = 0.6,
                  start_offset: float = 0.08, start_heights: tuple[float, float] = (0.35, 0.5),
-                 timeout: float = 10.0, last: int = 100, rotate_after: int = 0,
+                 timeout: float = 10.0, settle: float = 0.1, last: int = 100,
+                 rotate_after: int = 0,
                  rotation: float = math.radians(45.0), label: str = "run") -> None:
         if goals < 1 or steps < 1 or last < 1:
             raise ConfigError("goals, steps and last must be >= 1")
@@ -82,7 +87,9 @@ class PositioningTask(Task):
         self.goals, self.steps, self.grasp_height = goals, steps, grasp_height
         self.reach, self.sweep = reach, sweep
         self.start_offset, self.start_heights = start_offset, start_heights
-        self.timeout, self.last = timeout, last
+        if settle < 0:
+            raise ConfigError(f"must be >= 0 s, got {settle}", path="settle")
+        self.timeout, self.settle, self.last = timeout, settle, last
         if rotate_after < 0 or (rotate_after and rotate_after >= goals):
             raise ConfigError(f"must be in [0, goals), got {rotate_after}", path="rotate_after")
         self.rotate_after, self.rotation, self.label = rotate_after, rotation, label
@@ -132,6 +139,7 @@ class PositioningTask(Task):
         self._step = 0
         self._moving = False
         self._goal_start = t
+        self._done_at: float | None = None
 
     def reference(self, t: float) -> Reference:
         return Reference(t=t, target=self.goal.copy())
@@ -141,14 +149,18 @@ class PositioningTask(Task):
         if self._goal >= self.goals or observation.joints is None:
             return
         at_rest = not np.any(np.abs(observation.joints.dq) > 1e-9)
-        if self._moving and at_rest:  # a move has ended
+        if self._moving and at_rest and self._step < self.steps:  # a move has ended
             offset = truth["tool_position"] - self._target
             self.errors[self._goal, self._step] = float(np.linalg.norm(offset))
             self.lateral[self._goal, self._step] = float(np.linalg.norm(offset[:2]))
             self._step += 1
         self._moving = (not at_rest) or command.joints is not None
         if self._step >= self.steps or observation.t - self._goal_start > self.timeout:
-            self._next_goal(observation.t)
+            # let the controller see where the last move ended (and learn from it) first
+            if self._done_at is None:
+                self._done_at = observation.t
+            if observation.t - self._done_at >= self.settle - 1e-9:
+                self._next_goal(observation.t)
 
     @property
     def finished(self) -> bool:

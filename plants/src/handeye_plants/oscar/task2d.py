@@ -1,8 +1,9 @@
 """The ICANN-91 trials: first reach, a second goal, a 45° camera turn, and one more goal.
 
-The hand stays at the plant's ``altitude``. Trial 1 starts from a fixed pose with the
-object off-centre; each later trial moves the object; before trial 3 the camera turns 45°
-in the hand. A trial ends when the object's centre is within ``tolerance`` camera units of
+The hand stays at the plant's ``altitude``. As in the paper, every trial starts from the
+same "home" pose (the arm's pose at reset) with the object at the same place on the table,
+off-centre in the image (the paper's target in the upper-right corner); before trial 3
+the camera turns 45° in the hand, so trials 3 and 4 see that place elsewhere in the image. A trial ends when the object's centre is within ``tolerance`` camera units of
 the image centre (the true projection of its centre, lens effects included, not a
 measurement) and the arm is at rest.
 
@@ -36,7 +37,8 @@ class Icann2DTask(Task):
     Parameters
     ----------
     offsets : tuple of float
-        Object placement of each trial relative to the hand, (dx, dy) pairs [m].
+        Object placement of each trial relative to the hand at home, (dx, dy) pairs [m]
+        (the same place four times in the paper).
     rotation : float
         Camera turn before trial 3 [rad].
     tolerance : float
@@ -51,8 +53,7 @@ class Icann2DTask(Task):
     plant = "oscar"
     plant_parameters = {"altitude": 0.35}  # noqa: RUF012 - read-only class data
 
-    def __init__(self, *, offsets: tuple[float, ...] = (0.06, 0.04, -0.05, 0.06, 0.07, -0.03,
-                                                         -0.04, -0.06),
+    def __init__(self, *, offsets: tuple[float, ...] = (0.06, 0.04) * 4,
                  rotation: float = math.radians(45.0), tolerance: float = 0.5,
                  camera_unit: float = 32.0, timeout: float = 60.0) -> None:
         if len(offsets) != 8:
@@ -69,6 +70,7 @@ class Icann2DTask(Task):
         self.cycles = np.full(4, np.nan)
         self.moves = np.full(4, np.nan)
         self._trial = -1
+        self._home = plant.trajectory.q.copy()
         self._next(0.0)
 
     def _next(self, t: float) -> None:
@@ -77,6 +79,7 @@ class Icann2DTask(Task):
             return
         if self._trial == 2:
             self._plant.adjust("camera_rotation", self.rotation)
+        self._plant.place_robot(self._home)
         hand = self._plant.tool_pose()[:2, 3]
         self._plant.place_object(*(hand + self.offsets[self._trial]))
         self._start, self._frames, self._moves, self._sequence = t, 0, 0, -1
