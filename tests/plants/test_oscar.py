@@ -8,8 +8,8 @@ import pytest
 
 from handeye_controllers.vision import find_blob
 from handeye_hal.errors import ConfigError
-from handeye_hal.runner import build, run_scenario
 from handeye_hal.recording import load_log
+from handeye_hal.runner import build, run_scenario
 from handeye_hal.scenario import load_scenario
 from handeye_hal.types import Frame
 from handeye_plants.oscar import OscarPlant, forward_kinematics, inverse_kinematics, tool_pose
@@ -232,7 +232,7 @@ def test_every_pair_of_rests_of_an_approach_is_a_learning_sample():
             approach(controller, plant, 1)
             rests.append(plant.trajectory.q.copy())
         approach(controller, plant, 1)  # sees where the third move ended
-        x, y = controller._learners[0].memory.arrays()
+        _, y = controller._learners[0].memory.arrays()
         plant.close()
         return rests, y * STEP_SCALE
 

@@ -15,10 +15,11 @@ have reached the goal, so ``(ξ[i] − R(ξ[i+1] − ξd) − ξd, θ2[i], θ3[i
 the ideal controller (in image errors: ``e[i] − R·e[i+1]``). Every pair of rests i < j of
 one approach gives such a sample (thesis 4.2.2), not only consecutive ones. Samples of
 moves that ended close to the goal are "perfect" (quality 0) and replace "imperfect" ones
-(quality 1) in a hypercube of bins. Null-samples ``(0, 0, 0, θ2, θ3) → 0`` (no image error, no move; when
-enabled) initialise the hypercube, one in each (θ2, θ3) bin within the joint limits, as in
-thesis figure 4.9, and are added again at every reached goal. Learners of different
-granularity can run side by side; the one that fits the newest samples best drives.
+(quality 1) in a hypercube of bins. Null-samples ``(0, 0, 0, θ2, θ3) → 0`` (no image
+error, no move; when enabled) initialise the hypercube, one in each (θ2, θ3) bin within
+the joint limits, as in thesis figure 4.9, and are added again at every reached goal.
+Learners of different granularity can run side by side; the one that fits the newest
+samples best drives.
 """
 
 from __future__ import annotations

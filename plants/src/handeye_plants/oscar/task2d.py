@@ -3,9 +3,10 @@
 The hand stays at the plant's ``altitude``. As in the paper, every trial starts from the
 same "home" pose (the arm's pose at reset) with the object at the same place on the table,
 off-centre in the image (the paper's target in the upper-right corner); before trial 3
-the camera turns 45° in the hand, so trials 3 and 4 see that place elsewhere in the image. A trial ends when the object's centre is within ``tolerance`` camera units of
-the image centre (the true projection of its centre, lens effects included, not a
-measurement) and the arm is at rest.
+the camera turns 45° in the hand, so trials 3 and 4 see that place elsewhere in the image.
+A trial ends when the object's centre is within ``tolerance`` camera units of the image
+centre (the true projection of its centre, lens effects included, not a measurement) and
+the arm is at rest.
 
 Metrics (the paper's numbers in brackets): ``cycles_to_first_reach`` (15-20 cycles),
 ``moves_second_trial`` (4 moves), ``cycles_to_reach_after_rotation`` (26 cycles),
