@@ -41,11 +41,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out = Path("runs") / f"{scenario.name}-{stamp}"
     else:
         out = Path(args.out)
+    learned = None if args.learned is None else Path(args.learned)
     result = run_scenario(scenario, out, realtime=True if args.realtime else None,
-                          progress=not args.no_progress)
+                          progress=not args.no_progress, learned=learned)
     print(f"{result.status}: {result.ticks} ticks, {result.sim_time:.3f} s simulated in "
           f"{result.wall_time:.2f} s wall ({result.overruns} overruns)")
-    print(f"outputs in {result.directory}/ (metrics.json, log.csv, plots/, manifest.json)")
+    saved = ", learned/" if (result.directory / "learned").is_dir() else ""
+    print(f"outputs in {result.directory}/ (metrics.json, log.csv, plots/, manifest.json"
+          f"{saved})")
     if result.metrics:
         print(json.dumps(result.metrics, indent=2))
     return 0 if result.status == "completed" else 130
@@ -105,6 +108,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "(VALUE is TOML; repeatable)")
     run.add_argument("--realtime", action="store_true", help="pace the loop to wall-clock time")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    run.add_argument("--learned", metavar="DIR",
+                     help="start the controller from a learned state an earlier run saved "
+                          "(its learned/ directory)")
     run.set_defaults(func=_cmd_run)
 
     lst = sub.add_parser("list", help="list registered plug-ins by kind",

@@ -27,7 +27,7 @@ import numpy as np
 from tqdm import tqdm
 
 from handeye_hal.clock import Clock, RealTimeClock, SimulatedClock
-from handeye_hal.controller import Controller
+from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.driver import Driver
 from handeye_hal.errors import ConfigError, DeviceOperationError
 from handeye_hal.plant import DeviceSet, Plant, Steppable
@@ -169,6 +169,7 @@ def run_scenario(
     realtime: bool | None = None,
     progress: bool = True,
     registry: Registry | None = None,
+    learned: Path | None = None,
 ) -> RunResult:
     """Run ``scenario`` and write its run directory.
 
@@ -181,6 +182,10 @@ def run_scenario(
         Overrides ``scenario.realtime``.
     progress : bool
         Show a progress bar on standard error for runs longer than two seconds.
+    learned : path, optional
+        Start the controller from this learned state (the ``learned/`` directory of an
+        earlier run). A controller with a learned state (:class:`LearnedState`) saves it
+        into ``<directory>/learned/`` at the end of every run, also a failed one.
 
     Returns
     -------
@@ -203,6 +208,8 @@ def run_scenario(
     rig: Rig | None = None
     try:
         rig = build(scenario, registry=registry, run_directory=directory)
+        if learned is not None:
+            _load_learned(rig.controller, Path(learned))
         _declare_columns(recorder, rig)
         steppables: list[Steppable] = [rig.plant] if rig.plant else []
         steppables += [d for d in rig.drivers if isinstance(d, Steppable)]
@@ -326,11 +333,27 @@ def _declare_columns(recorder: RunRecorder, rig: Rig) -> None:
     recorder.declare("events", "1", "number of scenario events applied so far")
 
 
+def _load_learned(controller: Controller, directory: Path) -> None:
+    if not isinstance(controller, LearnedState):
+        raise ConfigError(f"controller {type(controller).__name__} keeps no learned state, so "
+                          f"{str(directory)!r} cannot be loaded; leave out --learned")
+    if not (directory / "state.json").is_file():
+        raise ConfigError(f"no learned state in {str(directory)!r} (expected state.json and "
+                          "state.npz, as in the learned/ directory of a run)")
+    controller.load_learned(directory)
+    log.info("controller starts from the learned state in %s", directory)
+
+
 def _finish(recorder: RunRecorder, rig: Rig | None, scenario: Scenario,
             directory: Path) -> dict[str, float]:
     recorder.flush()
     if rig is None:
         return {}
+    if isinstance(rig.controller, LearnedState):
+        try:
+            rig.controller.save_learned(directory / "learned")
+        except Exception as exc:  # the log and metrics matter more
+            log.warning("the learned state could not be saved: %s", exc)
     log_columns = recorder.log()
     metrics: dict[str, float] = {}
     if log_columns.get("t", np.zeros(0)).size:

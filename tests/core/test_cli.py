@@ -32,6 +32,15 @@ def test_bad_input_is_one_line_without_traceback(tmp_path, capsys):
     assert "Traceback" not in err
 
 
+def test_learned_state_for_a_controller_without_one_is_refused(tmp_path, capsys):
+    code = main(["run", str(SCENARIOS / "quickstart.toml"), "--out", str(tmp_path / "r"),
+                 "--learned", str(tmp_path), "--no-progress"])
+    assert code == 2
+    err = capsys.readouterr().err.strip()
+    assert "keeps no learned state" in err and "--learned" in err
+    assert (tmp_path / "r" / "run.log").exists()  # the failed run still leaves its log
+
+
 def test_debug_flag_shows_traceback(tmp_path):
     result = subprocess.run(
         [sys.executable, "-m", "handeye_hal.cli", "--debug", "run", str(tmp_path / "none.toml")],

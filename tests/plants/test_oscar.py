@@ -245,6 +245,54 @@ def test_every_pair_of_rests_of_an_approach_is_a_learning_sample():
     assert len(consecutive) == 3
 
 
+def test_the_learned_state_round_trips_and_rebins_into_coarser_bins(tmp_path):
+    from handeye_controllers.eye_in_hand import EyeInHandController
+
+    plant = ideal_plant()
+    plant.place_object(0.8, 0.0)
+    plant.place_robot(inverse_kinematics([0.85, 0.05, 0.45]))
+    rig = plant.devices.describe(0.04)
+    trained = EyeInHandController(rig, exploration=0.02, tolerance=0.1)
+    trained._learners[0].set_weights(np.zeros(trained.network.n_weights))
+    approach(trained, plant, 4)
+    trained.save_learned(tmp_path / "learned")
+    x, y, quality = trained._learners[0].memory.contents()
+
+    same = EyeInHandController(rig)
+    same.load_learned(tmp_path / "learned")
+    np.testing.assert_array_equal(same._learners[0].published, trained._learners[0].published)
+    x2, y2, quality2 = same._learners[0].memory.contents()
+    assert sorted(map(tuple, np.hstack([x2, y2]))) == sorted(map(tuple, np.hstack([x, y])))
+    assert sorted(quality2) == sorted(quality)
+
+    coarse = EyeInHandController(rig, granularity=(2,))
+    coarse.load_learned(tmp_path / "learned")
+    memory = coarse._learners[0].memory
+    cells = {memory.cell(row) for row in x}
+    assert len(memory) == len(cells) < len(x)  # one sample per coarse cell
+    with pytest.raises(ConfigError, match="hidden"):
+        EyeInHandController(rig, hidden=10).load_learned(tmp_path / "learned")
+    with pytest.raises(ConfigError, match="2 learners"):
+        two = EyeInHandController(rig, granularity=(4, 8))
+        two.save_learned(tmp_path / "two")
+        EyeInHandController(rig, granularity=(4, 8, 16)).load_learned(tmp_path / "two")
+    plant.close()
+
+
+def test_a_run_saves_its_learned_state_and_the_next_starts_from_it(tmp_path):
+    overrides = ["task.goals=4", "task.last=4", "controller.null_samples=false"]
+    scenario = load_scenario(SCENARIOS / "oscar-positioning.toml", overrides)
+    run_scenario(scenario, tmp_path / "first", progress=False)
+    assert (tmp_path / "first" / "learned" / "state.npz").is_file()
+    learned = load_log(tmp_path / "first")["ctrl.samples"][-1]
+    assert learned > 0
+    run_scenario(scenario, tmp_path / "second", progress=False,
+                 learned=tmp_path / "first" / "learned")
+    assert load_log(tmp_path / "second")["ctrl.samples"][0] == learned
+    with pytest.raises(ConfigError, match="no learned state"):
+        run_scenario(scenario, tmp_path / "third", progress=False, learned=tmp_path)
+
+
 def test_the_task_waits_for_the_controller_to_see_the_last_move(tmp_path):
     # with settle, every goal's last move is learned from; without, the next start hides it
     def samples(settle):

@@ -25,6 +25,7 @@ samples best drives.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -37,9 +38,10 @@ from handeye_controllers.learning.learner import (
 )
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
+from handeye_controllers.learning.storage import load_arrays, save_arrays
 from handeye_controllers.vision import Blob, FrameAfterRest, find_blob
 from handeye_hal.arrays import FloatArray
-from handeye_hal.controller import Controller
+from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.errors import ConfigError
 from handeye_hal.types import (
     Command,
@@ -67,7 +69,7 @@ def rotate(xy: FloatArray, angle: float) -> FloatArray:
     return np.array([c * xy[0] - s * xy[1], s * xy[0] + c * xy[1]])
 
 
-class EyeInHandController(Controller):
+class EyeInHandController(Controller, LearnedState):
     """Eye-in-hand positioning (thesis chapter 4).
 
     Parameters
@@ -262,6 +264,46 @@ class EyeInHandController(Controller):
         return {"moves": float(self._moves), "samples": float(len(memory)),
                 "blob_x": self._last_blob.x, "blob_y": self._last_blob.y,
                 "blob_area": self._last_blob.area}
+
+    # -- learned state ----------------------------------------------------------------------
+    def save_learned(self, directory: Path) -> None:
+        """Weights, samples and their qualities of every learner (``state.json``/``.npz``)."""
+        arrays: dict[str, FloatArray] = {}
+        for k, learner in enumerate(self._learners):
+            assert isinstance(learner.memory, HypercubeBins)
+            arrays[f"l{k}.weights"] = learner.published
+            x, y, quality = learner.memory.contents()
+            arrays[f"l{k}.x"], arrays[f"l{k}.y"], arrays[f"l{k}.quality"] = x, y, quality
+        save_arrays(Path(directory), {
+            "controller": "eye-in-hand", "hidden": self.network.n_hidden,
+            "granularity": list(self.granularity), "null_samples": self.null_samples}, arrays)
+
+    def load_learned(self, directory: Path) -> None:
+        """Start from a saved state, also with other bins.
+
+        With as many learners as were saved, learner k gets saved learner k's weights and
+        samples; a state of one learner seeds every learner. Samples are offered to the
+        bins again, so a coarser hypercube keeps one per cell (perfect ones first): the
+        thesis's relearning with "a hypercube of reduced size" after 800 goals.
+        """
+        description, arrays = load_arrays(Path(directory))
+        saved = len(description.get("granularity", []))
+        if description.get("controller") != "eye-in-hand" or \
+                description.get("hidden") != self.network.n_hidden:
+            raise ConfigError(f"learned state in {directory} is of controller "
+                              f"{description.get('controller')!r} with hidden = "
+                              f"{description.get('hidden')!r}; expected 'eye-in-hand' with "
+                              f"hidden = {self.network.n_hidden}")
+        if saved not in (1, len(self._learners)):
+            raise ConfigError(f"learned state in {directory} has {saved} learners; this "
+                              f"controller has {len(self._learners)} (give as many, or "
+                              "load a state of one learner)")
+        for k, learner in enumerate(self._learners):
+            source = k if saved == len(self._learners) else 0
+            learner.set_weights(arrays[f"l{source}.weights"])
+            for x, y, quality in zip(arrays[f"l{source}.x"], arrays[f"l{source}.y"],
+                                     arrays[f"l{source}.quality"], strict=True):
+                learner.add(x, y, float(quality))
 
     def close(self) -> None:
         for learner in self._learners:

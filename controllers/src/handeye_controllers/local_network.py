@@ -298,7 +298,7 @@ class LocalNetworkController(Controller, LearnedState):
         for j, joint in enumerate(self._joints):
             for k, learner in enumerate(joint.learners):
                 x, y = learner.memory.arrays()
-                arrays[f"j{j}.l{k}.weights"] = learner.weights()
+                arrays[f"j{j}.l{k}.weights"] = learner.published
                 arrays[f"j{j}.l{k}.x"], arrays[f"j{j}.l{k}.y"] = x, y
         save_arrays(Path(directory), {
             "controller": "local-network", "joints": list(self.rig.joint_names),

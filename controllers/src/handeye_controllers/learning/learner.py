@@ -75,6 +75,11 @@ class Learner:
         """The newest published weights (never blocks on training)."""
         return self._published
 
+    @property
+    def published(self) -> FloatArray:
+        """The weights published last, without training (what a saved state holds)."""
+        return self._published
+
     def set_weights(self, weights: FloatArray) -> None:
         self._published = np.array(weights, dtype=float)
 

@@ -164,8 +164,16 @@ class HypercubeBins(SampleMemory):
         return np.array([s[0] for s in samples]), np.array([s[1] for s in samples])
 
     def qualities(self) -> FloatArray:
+        return self.contents()[2]
+
+    def contents(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Inputs (N, n_inputs), targets (N, n_outputs) and qualities (N,), read at once."""
         with self._lock:
-            return np.array([s[2] for s in self._cells.values()])
+            samples = list(self._cells.values())
+        if not samples:
+            return np.zeros((0, self.n_inputs)), np.zeros((0, self.n_outputs)), np.zeros(0)
+        return (np.array([s[0] for s in samples]), np.array([s[1] for s in samples]),
+                np.array([s[2] for s in samples]))
 
     def __len__(self) -> int:
         return len(self._cells)
