@@ -15,9 +15,10 @@ have reached the goal, so ``(ξ[i] − R(ξ[i+1] − ξd) − ξd, θ2[i], θ3[i
 the ideal controller (in image errors: ``e[i] − R·e[i+1]``). Every pair of rests i < j of
 one approach gives such a sample (thesis 4.2.2), not only consecutive ones. Samples of
 moves that ended close to the goal are "perfect" (quality 0) and replace "imperfect" ones
-(quality 1) in a hypercube of bins. Null-samples ``(0, 0, 0, θ2, θ3) → 0`` (no image
-error, no move; when enabled) initialise the hypercube, one in each (θ2, θ3) bin within
-the joint limits, as in thesis figure 4.9, and are added again at every reached goal.
+(quality 1) in a hypercube of bins spanning ±1 in the normalised image error and the
+joint ranges of θ2 and θ3. Null-samples ``(0, 0, 0, θ2, θ3) → 0`` (no image error, no
+move; when enabled) initialise the hypercube, one in each (θ2, θ3) bin, as in thesis
+figure 4.9, and are added again at every reached goal.
 Learners of different granularity can run side by side; the one that fits the newest
 samples best drives.
 """
@@ -125,6 +126,10 @@ class EyeInHandController(Controller, LearnedState):
                            ("max_step", max_step), ("hidden", hidden)):
             if not value > 0:
                 raise ConfigError(f"must be > 0, got {value}", path=key)
+        limits = rig.joint_limits
+        if limits is None or not np.all(np.isfinite(np.r_[limits.lower[1:3],
+                                                          limits.upper[1:3]])):
+            raise ConfigError("needs finite joint limits on θ2 and θ3: they size the bins")
         assert rig.camera is not None
         self.half_size = np.array([rig.camera.width / 2, rig.camera.height / 2])
         self.network = Network(5, hidden, 3)
@@ -147,9 +152,14 @@ class EyeInHandController(Controller, LearnedState):
         if not self._learners:
             weights = self.network.initial_weights(rng, scale=0.3)
             kind = InlineLearner if self.learning == "inline" else BackgroundLearner
+            # the bins span the inputs' expected values (thesis 4.2.2): ±1 for the image
+            # error, the joint ranges for θ2 and θ3
+            limits = self.rig.joint_limits
+            assert limits is not None
+            low = [-1.0, -1.0, -1.0, limits.lower[1], limits.lower[2]]
+            high = [1.0, 1.0, 1.0, limits.upper[1], limits.upper[2]]
             for cells in self.granularity:
-                memory = HypercubeBins([-1, -1, -1, -1.5, 0.0], [1, 1, 1, 1.5, 3.0], cells,
-                                       n_outputs=3, replace="better")
+                memory = HypercubeBins(low, high, cells, n_outputs=3, replace="better")
                 self._learners.append(kind(self.network, memory, weights, method="cg",
                                            evaluations_per_round=self.evaluations))
             self._recent = FifoMemory(5, 3, capacity=50)
@@ -237,9 +247,7 @@ class EyeInHandController(Controller, LearnedState):
         self._add(self._inputs(adjusted, theta_before), moved / STEP_SCALE, quality)
 
     def _seed_null_samples(self) -> None:
-        """One null-sample at the centre of every (θ2, θ3) bin the joints can reach."""
-        limits = self.rig.joint_limits
-        assert limits is not None
+        """One null-sample at the centre of every (θ2, θ3) bin (the bins span the joints)."""
         for learner in self._learners:
             memory = learner.memory
             assert isinstance(memory, HypercubeBins)
@@ -247,9 +255,7 @@ class EyeInHandController(Controller, LearnedState):
             for k in (3, 4):  # the bins of θ2 and θ3
                 cells = memory.granularity[k]
                 width = (memory.high[k] - memory.low[k]) / cells
-                centres = memory.low[k] + width * (np.arange(cells) + 0.5)
-                joint = limits.lower[k - 2] - width / 2, limits.upper[k - 2] + width / 2
-                axes.append(centres[(centres >= joint[0]) & (centres <= joint[1])])
+                axes.append(memory.low[k] + width * (np.arange(cells) + 0.5))
             for theta2 in axes[0]:
                 for theta3 in axes[1]:
                     learner.add(np.array([0.0, 0.0, 0.0, theta2, theta3]), np.zeros(3), 0.0)
