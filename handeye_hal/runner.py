@@ -210,6 +210,8 @@ def run_scenario(
         rig = build(scenario, registry=registry, run_directory=directory)
         if learned is not None:
             _load_learned(rig.controller, Path(learned))
+            # config.toml alone no longer reproduces the run: say where it started from
+            recorder.update_manifest(learned_from=str(Path(learned).resolve()))
         _declare_columns(recorder, rig)
         steppables: list[Steppable] = [rig.plant] if rig.plant else []
         steppables += [d for d in rig.drivers if isinstance(d, Steppable)]

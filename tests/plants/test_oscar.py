@@ -1,5 +1,6 @@
 """OSCAR-6: kinematics, camera model, vision pipeline, trajectory generator, the task."""
 
+import json
 import math
 
 import cv2
@@ -289,6 +290,8 @@ def test_a_run_saves_its_learned_state_and_the_next_starts_from_it(tmp_path):
     run_scenario(scenario, tmp_path / "second", progress=False,
                  learned=tmp_path / "first" / "learned")
     assert load_log(tmp_path / "second")["ctrl.samples"][0] == learned
+    manifest = json.loads((tmp_path / "second" / "manifest.json").read_text())
+    assert manifest["learned_from"] == str((tmp_path / "first" / "learned").resolve())
     with pytest.raises(ConfigError, match="no learned state"):
         run_scenario(scenario, tmp_path / "third", progress=False, learned=tmp_path)
 

@@ -90,7 +90,7 @@ class EyeInHandController(Controller, LearnedState):
         A move is "perfect" when it ended within this many times the tolerance.
     combine_moves : bool
         Learn from every pair of rests of one approach, not only from consecutive ones
-        (thesis 4.2.2: n moves make n(n−1)/2 forward samples; θ[0] → θ[2] is a move too).
+        (thesis 4.2.2: n rests make n(n−1)/2 forward samples; θ[0] → θ[2] is a move too).
         The combined moves end where the approach ended, near the goal, so they are the
         "perfect" samples of large errors.
     evaluations_per_sample : int
