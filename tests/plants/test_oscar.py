@@ -309,6 +309,19 @@ def test_the_task_waits_for_the_controller_to_see_the_last_move(tmp_path):
     assert samples(0.1) > samples(0.0)
 
 
+def test_old_samples_age_out_when_asked():
+    from handeye_controllers.eye_in_hand import EyeInHandController
+
+    plant = OscarPlant()
+    rig = plant.devices.describe(0.04)
+    ageing = EyeInHandController(rig, max_age=30)  # forgets after 30 newer offers
+    seeded = EyeInHandController(rig)
+    assert len(ageing._learners[0].memory) < len(seeded._learners[0].memory)  # > 30 seeds
+    with pytest.raises(ConfigError, match="max_age"):
+        EyeInHandController(rig, max_age=-1)
+    plant.close()
+
+
 def test_camera_rotation_is_applied_and_recovery_is_measured(tmp_path):
     scenario = load_scenario(SCENARIOS / "oscar-camera-rotation.toml",
                              ["task.goals=8", "task.rotate_after=4", "task.last=4"])

@@ -93,6 +93,11 @@ class EyeInHandController(Controller, LearnedState):
         (thesis 4.2.2: n rests make n(n−1)/2 forward samples; θ[0] → θ[2] is a move too).
         The combined moves end where the approach ended, near the goal, so they are the
         "perfect" samples of large errors.
+    max_age : int
+        Forget a sample once this many newer ones have been offered to its learner (0:
+        never). The thesis's remedy for a changed plant (4.2.3: "time-stamping samples such
+        that too old samples are always replaced"): otherwise old perfect samples outlive
+        any number of new imperfect ones. The seeded null-samples age out too.
     evaluations_per_sample : int
         Training evaluations after each new sample.
     learning : "inline" or "background"
@@ -110,7 +115,7 @@ class EyeInHandController(Controller, LearnedState):
     def __init__(self, rig: RigDescription, *, hidden: int = 27,
                  granularity: tuple[int, ...] = (24,), null_samples: bool = True,
                  tolerance: float = 8.0, area_tolerance: float = 0.05, perfect: float = 2.0,
-                 combine_moves: bool = True,
+                 combine_moves: bool = True, max_age: int = 0,
                  evaluations_per_sample: int = 100,
                  learning: Literal["inline", "background"] = "inline",
                  exploration: float = 0.06, exploration_samples: float = 400.0,
@@ -139,6 +144,9 @@ class EyeInHandController(Controller, LearnedState):
         self.area_tolerance = area_tolerance
         self.perfect = perfect
         self.combine_moves = combine_moves
+        if max_age < 0:
+            raise ConfigError(f"must be >= 0 (0: never forget), got {max_age}", path="max_age")
+        self.max_age = max_age
         self.evaluations = evaluations_per_sample
         self.learning = learning
         self.exploration = exploration
@@ -159,7 +167,8 @@ class EyeInHandController(Controller, LearnedState):
             low = [-1.0, -1.0, -1.0, limits.lower[1], limits.lower[2]]
             high = [1.0, 1.0, 1.0, limits.upper[1], limits.upper[2]]
             for cells in self.granularity:
-                memory = HypercubeBins(low, high, cells, n_outputs=3, replace="better")
+                memory = HypercubeBins(low, high, cells, n_outputs=3, replace="better",
+                                       max_age=self.max_age)
                 self._learners.append(kind(self.network, memory, weights, method="cg",
                                            evaluations_per_round=self.evaluations))
             self._recent = FifoMemory(5, 3, capacity=50)
