@@ -159,6 +159,30 @@ def test_positioning_task_runs_and_records_every_step(tmp_path):
     assert (tmp_path / "run" / "plots" / "positioning_errors.png").exists()
 
 
+def test_a_goal_left_early_keeps_its_last_error_for_the_remaining_steps():
+    from handeye_hal.types import Command, JointState, Observation, Reference
+    from handeye_plants.oscar.task import PositioningTask
+
+    plant = OscarPlant()
+    task = PositioningTask(goals=3, steps=3, timeout=1.0)
+    task.reset(plant.devices.describe(0.04), np.random.default_rng(0), plant)
+
+    def tick(t, moving):
+        joints = JointState(t=t, q=plant.trajectory.q.copy(),
+                            dq=np.full(3, 0.1 if moving else 0.0))
+        task.update(Observation(t=t, joints=joints), Reference(t=t), Command(),
+                    {"tool_position": plant.tool_pose()[:3, 3]})
+
+    tick(0.04, moving=True)  # one move, then the controller stops (goal reached)
+    for k in range(2, 40):
+        tick(0.04 * k, moving=False)
+    assert task.signals()["goal"] == 1
+    first = task.errors[0]
+    assert np.isfinite(first[0]) and np.all(first == first[0])
+    assert np.all(task.lateral[0] == task.lateral[0][0])
+    plant.close()
+
+
 def test_the_controller_learns_to_position_within_150_goals(tmp_path):
     scenario = load_scenario(SCENARIOS / "oscar-positioning.toml",
                              ["task.goals=150", "task.last=50"])

@@ -4,7 +4,8 @@ For each goal the disc is put at a random place on the table in the reach space 
 arm at a random start from which the camera sees it. The controller then makes moves;
 after each move, when the arm has come to rest, the task records the positioning error:
 the distance between the hand and the grasp position straight above the object at
-``grasp_height``. After ``steps`` moves (or ``timeout`` seconds) the next goal begins.
+``grasp_height``. After ``steps`` moves (or ``timeout`` seconds) the next goal begins; a
+goal the controller stopped early counts its last error for the remaining steps.
 
 The goal handed to the controller is ``Reference.target = ξd = (x_d, y_d, A_d)``: where
 [px from the image centre] and how large [px] the object appears from the grasp position,
@@ -160,7 +161,18 @@ class PositioningTask(Task):
             if self._done_at is None:
                 self._done_at = observation.t
             if observation.t - self._done_at >= self.settle - 1e-9:
+                self._hold_last_error()
                 self._next_goal(observation.t)
+
+    def _hold_last_error(self) -> None:
+        """A goal the controller left after fewer than ``steps`` moves (it judged it
+        reached) keeps its hand where the last move ended: that is its error after the
+        remaining steps too, so the later steps' means are not over the hard goals only."""
+        for table in (self.errors, self.lateral):
+            row = table[self._goal]
+            made = np.flatnonzero(np.isfinite(row))
+            if made.size:
+                row[made[-1] + 1:] = row[made[-1]]
 
     @property
     def finished(self) -> bool:
