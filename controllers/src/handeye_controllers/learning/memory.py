@@ -163,9 +163,6 @@ class HypercubeBins(SampleMemory):
             return np.zeros((0, self.n_inputs)), np.zeros((0, self.n_outputs))
         return np.array([s[0] for s in samples]), np.array([s[1] for s in samples])
 
-    def qualities(self) -> FloatArray:
-        return self.contents()[2]
-
     def contents(self) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Inputs (N, n_inputs), targets (N, n_outputs) and qualities (N,), read at once."""
         with self._lock:
