@@ -16,6 +16,8 @@ import difflib
 import importlib.metadata
 import json
 import logging
+import math
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -52,6 +54,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.metrics:
         print(json.dumps(result.metrics, indent=2))
     return 0 if result.status == "completed" else 130
+
+
+def _cmd_metrics(args: argparse.Namespace) -> int:
+    from handeye_hal.rescore import rescore
+
+    metrics = rescore(args.run, write=not args.dry_run, plots=args.plots)
+    print(json.dumps({k: (v if math.isfinite(v) else None) for k, v in metrics.items()},
+                     indent=2))
+    return 0
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
@@ -113,6 +124,15 @@ def build_parser() -> argparse.ArgumentParser:
                           "(its learned/ directory)")
     run.set_defaults(func=_cmd_run)
 
+    metrics = sub.add_parser("metrics", help="compute a finished run's metrics again",
+                             description="Recompute metrics.json of a run directory from its "
+                                         "log and config.toml (the same numbers as the run).")
+    metrics.add_argument("run", type=Path, help="run directory")
+    metrics.add_argument("--plots", action="store_true", help="draw plots/ again too")
+    metrics.add_argument("--dry-run", action="store_true",
+                         help="print the metrics without replacing metrics.json")
+    metrics.set_defaults(func=_cmd_metrics)
+
     lst = sub.add_parser("list", help="list registered plug-ins by kind",
                          description="List every registered plug-in with its distribution.")
     lst.set_defaults(func=_cmd_list)
@@ -160,6 +180,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("handeye: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of our output went away (`handeye run ... | head`): not an error of
+        # ours; point stdout at /dev/null so the interpreter's final flush stays quiet
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from handeye_hal.errors import ConfigError
+from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 
 __all__ = ["Controller", "LearnedState"]
@@ -19,7 +23,15 @@ class Controller(ABC):
     A controller is built from a :class:`RigDescription` and its own keyword-only
     parameters; it never sees the plant. ``requires`` names the device roles it needs
     (a subset of {"robot", "camera", "valves", "gripper"}); the runner refuses a rig that
-    lacks one, before anything starts.
+    lacks one, before anything starts. A camera controller reads the perception stage's
+    features (``Observation.features``) and may still look at the frame.
+
+    Every random choice, initial weights included, comes from the ``rng`` of
+    :meth:`reset`, which the runner derives from the scenario seed: build learners in the
+    first :meth:`reset`, not in ``__init__``.
+
+    What the controller publishes each tick is declared once in :meth:`signals` and given
+    by :meth:`diagnostics`; it is output only (never read back as state).
 
     Parameters
     ----------
@@ -28,6 +40,10 @@ class Controller(ABC):
     """
 
     requires: frozenset[str] = frozenset()
+    conformance: Mapping[str, Any] = {}
+    """How the conformance checker builds this controller's fake rig: ``joints`` (count),
+    ``perception`` (label -> perceiver table, e.g. ``{"object": {"name": "blob"}}``) and
+    ``parameters`` (values for a quick check)."""
 
     def __init__(self, rig: RigDescription) -> None:
         missing = self.requires - rig.capabilities
@@ -41,14 +57,22 @@ class Controller(ABC):
 
     @abstractmethod
     def reset(self, rng: np.random.Generator) -> None:
-        """Forget the episode (not learned knowledge) and take ``rng`` for any randomness."""
+        """Forget the episode (not learned knowledge) and take ``rng`` for any randomness.
+
+        The first reset also draws what is learned later (e.g. initial weights) from
+        ``rng``; later resets keep it.
+        """
 
     @abstractmethod
     def step(self, observation: Observation, reference: Reference) -> Command:
         """Return the command for this tick; must not block longer than a control period."""
 
-    def diagnostics(self) -> dict[str, float]:
-        """Internal signals to record each tick (same keys every tick), e.g. errors, gains."""
+    def signals(self) -> tuple[Signal, ...]:
+        """The signals :meth:`diagnostics` gives every tick (recorded as ``ctrl.<name>``)."""
+        return ()
+
+    def diagnostics(self) -> Mapping[str, ArrayLike]:
+        """This tick's value of every declared signal (output only: never read back)."""
         return {}
 
     def close(self) -> None:

@@ -190,7 +190,12 @@ class PressureValve(Lifecycle, ABC):
     def read_pressures(self) -> PressureState:
         """Return the measured pressures [Pa], shape (n_channels,)."""
         self.require_active("read_pressures")
-        return self._read_pressures()
+        state = self._read_pressures()
+        if state.p.shape != (self.n_channels,):
+            raise DeviceOperationError(
+                f"{self.name!r} returned pressures of shape {state.p.shape}, expected "
+                f"({self.n_channels},)")
+        return state
 
     def status(self) -> ValveStatus:
         """Return the device state, active faults and clamping flags."""

@@ -5,9 +5,14 @@ annotations and defaults; that signature *is* its schema. Values are checked aga
 annotations, unit suffixes are converted to SI, unknown keys are errors that suggest the
 closest name, and every message names the key path.
 
->>> def make(*, gain: float = 1.0, period: float) -> None: ...
+>>> from handeye_hal.units import Seconds
+>>> def make(*, gain: float = 1.0, period: Seconds) -> None: ...
 >>> bind_parameters(make, {"period_ms": 20}, path="controller")
 {'period': 0.02, 'gain': 1.0}
+>>> bind_parameters(make, {"period_deg": 20}, path="controller")
+Traceback (most recent call last):
+...
+handeye_hal.errors.ConfigError: controller.period_deg: the suffix gives rad, but 'period' is in s; give 'period' in s or a suffix that converts to s (_min, _ms, _us)
 >>> bind_parameters(make, {"gian": 2, "period": 1}, path="controller")
 Traceback (most recent call last):
 ...
@@ -16,16 +21,18 @@ handeye_hal.errors.ConfigError: controller.gian: unknown key; did you mean 'gain
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import enum
 import inspect
+import math
 import types
 import typing
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from handeye_hal.errors import ConfigError
-from handeye_hal.units import split_unit
+from handeye_hal.units import UNIT_SUFFIXES, declared_unit, split_unit
 
 __all__ = ["bind_parameters", "parameter_specs"]
 
@@ -33,7 +40,10 @@ _MISSING = inspect.Parameter.empty
 
 
 def parameter_specs(factory: Callable[..., Any]) -> dict[str, inspect.Parameter]:
-    """Return the keyword-only parameters of ``factory`` (a class or a function) by name."""
+    """Return the keyword-only parameters of ``factory`` (a class or a function) by name.
+
+    For a parameter group (a dataclass declared ``kw_only=True``) these are its fields.
+    """
     target = factory.__init__ if inspect.isclass(factory) else factory
     signature = inspect.signature(target)
     return {
@@ -44,7 +54,7 @@ def parameter_specs(factory: Callable[..., Any]) -> dict[str, inspect.Parameter]
 def _type_hints(factory: Callable[..., Any]) -> dict[str, Any]:
     target = factory.__init__ if inspect.isclass(factory) else factory
     try:
-        return typing.get_type_hints(target)
+        return typing.get_type_hints(target, include_extras=True)
     except Exception:  # unresolvable annotations: fall back to no checking
         return {}
 
@@ -67,7 +77,7 @@ def bind_parameters(
     bound: dict[str, Any] = {}
     source: dict[str, str] = {}
     for key, value in values.items():
-        name, factor = (key, None) if key in specs else split_unit(key)
+        name, factor, unit = (key, None, None) if key in specs else split_unit(key)
         if name not in specs:
             close = difflib.get_close_matches(name, list(specs), n=1, cutoff=0.6)
             hint = f"; did you mean {close[0]!r}?" if close else ""
@@ -78,6 +88,8 @@ def bind_parameters(
                 f"given twice, as {source[name]!r} and {key!r}; keep one", path=f"{path}.{key}"
             )
         annotation = hints.get(name, Any)
+        if factor is not None:
+            _check_suffix(name, key, unit, declared_unit(annotation), path)
         converted = coerce(value, annotation, f"{path}.{key}")
         if factor is not None:
             converted = _scale(converted, factor, f"{path}.{key}")
@@ -91,12 +103,31 @@ def bind_parameters(
     return bound
 
 
+def _check_suffix(name: str, key: str, suffix_unit: str | None, unit: str | None,
+                  path: str) -> None:
+    """A unit suffix must convert to the parameter's declared unit."""
+    if unit == suffix_unit:
+        return
+    fits = sorted(s for s, (_, u) in UNIT_SUFFIXES.items() if u == unit)
+    if unit is None:
+        raise ConfigError(f"{name!r} has no unit, so it takes no unit suffix; give it as "
+                          f"{name!r}", path=f"{path}.{key}")
+    hint = f" or a suffix that converts to {unit} ({', '.join('_' + s for s in fits)})" \
+        if fits else ""
+    raise ConfigError(f"the suffix gives {suffix_unit}, but {name!r} is in {unit}; give "
+                      f"{name!r} in {unit}{hint}", path=f"{path}.{key}")
+
+
 def coerce(value: Any, annotation: Any, path: str) -> Any:
     """Return ``value`` checked against (and lightly converted to) ``annotation``."""
     if annotation is Any or annotation is inspect.Parameter.empty:
         return value
     origin = typing.get_origin(annotation)
     args = typing.get_args(annotation)
+    if origin is typing.Annotated:
+        return coerce(value, args[0], path)
+    if dataclasses.is_dataclass(annotation) and inspect.isclass(annotation):
+        return _group(value, annotation, path)
     if origin in (typing.Union, types.UnionType):
         options = [a for a in args if a is not type(None)]
         errors = []
@@ -135,6 +166,8 @@ def coerce(value: Any, annotation: Any, path: str) -> Any:
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"expected a number, got {_describe(value)}", path=path)
+        if not math.isfinite(value):
+            raise ConfigError(f"expected a finite number, got {value!r}", path=path)
         return float(value)
     if annotation is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -149,6 +182,20 @@ def coerce(value: Any, annotation: Any, path: str) -> Any:
             raise ConfigError(f"expected a string, got {_describe(value)}", path=path)
         return value
     return value
+
+
+def _group(value: Any, group: type, path: str) -> Any:
+    """A parameter group: a table bound to the fields of a keyword-only dataclass."""
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"expected a table of {group.__name__} parameters, got "
+                          f"{_describe(value)}", path=path)
+    bound = bind_parameters(group, value, path=path)
+    try:
+        return group(**bound)
+    except ConfigError as exc:
+        raise exc.at(path) from exc
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(str(exc), path=path) from exc
 
 
 def _scale(value: Any, factor: float, path: str) -> Any:

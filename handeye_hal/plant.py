@@ -5,6 +5,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -12,9 +13,42 @@ import numpy as np
 from handeye_hal.arrays import FloatArray
 from handeye_hal.devices import Camera, Gripper, PressureValve, Robot
 from handeye_hal.errors import ConfigError
+from handeye_hal.signals import Signal
 from handeye_hal.types import Observation, RigDescription
 
-__all__ = ["DeviceSet", "Plant", "Steppable"]
+__all__ = ["Adjustable", "DeviceSet", "Plant", "Steppable", "check_adjustment"]
+
+
+@dataclass(frozen=True)
+class Adjustable:
+    """A quantity a plant lets scenarios and tasks change during a run.
+
+    Attributes
+    ----------
+    unit : str
+        SI unit (``"kg"``, ``"rad"``; ``"1"`` for a switch, 0 or 1).
+    description : str
+    low, high : float
+        Accepted range (inclusive).
+    """
+
+    unit: str
+    description: str
+    low: float
+    high: float
+
+
+def check_adjustment(owner: str, adjustable: Mapping[str, Adjustable], name: str,
+                     value: float) -> None:
+    """Raise :class:`ConfigError` unless ``name`` is adjustable and ``value`` in its range."""
+    if name not in adjustable:
+        raise ConfigError(f"{owner} cannot adjust {name!r} during a run; it offers "
+                          f"{', '.join(sorted(adjustable)) or 'nothing'}")
+    quantity = adjustable[name]
+    if not (np.isfinite(value) and quantity.low <= value <= quantity.high):
+        raise ConfigError(f"{name} = {value!r} {quantity.unit} is outside "
+                          f"[{quantity.low:g}, {quantity.high:g}] {quantity.unit} "
+                          f"({quantity.description})")
 
 
 @dataclass(frozen=True)
@@ -52,8 +86,10 @@ class DeviceSet:
             pressures=self.valves.read_pressures() if self.valves else None,
         )
 
-    def describe(self, control_period: float) -> RigDescription:
-        """Build the :class:`RigDescription` a controller is given."""
+    def describe(self, control_period: float,
+                 features: Mapping[str, tuple[Signal, ...]] | None = None) -> RigDescription:
+        """Build the :class:`RigDescription` a controller is given; ``features`` are the
+        perception stage's labels and their declared features."""
         robot, valves = self.robot, self.valves
         return RigDescription(
             control_period=control_period,
@@ -65,6 +101,7 @@ class DeviceSet:
             pressure_bits=valves.resolution_bits if valves else 0,
             camera=self.camera.intrinsics if self.camera else None,
             has_gripper=self.gripper is not None,
+            features=MappingProxyType(dict(features or {})),
         )
 
 
@@ -110,18 +147,40 @@ class Plant(Steppable):
     def set_state(self, state: Mapping[str, FloatArray]) -> None:
         """Restore a snapshot returned by :meth:`get_state`."""
 
-    adjustable: frozenset[str] = frozenset()
-    """Names of the quantities :meth:`adjust` can change during a run (scenario events)."""
+    @property
+    def stochastic(self) -> bool:
+        """Whether the seed of :meth:`reset` changes anything (a noise source is on).
+
+        The conformance checker holds a plant to it: a stochastic plant must behave
+        differently for another seed, a deterministic one identically."""
+        return True
+
+    adjustable: Mapping[str, Adjustable] = MappingProxyType({})
+    """The quantities :meth:`adjust` can change during a run (scenario events, tasks)."""
+
+    def signals(self) -> tuple[Signal, ...]:
+        """The ground-truth quantities :meth:`truth` gives (recorded as ``truth.<name>``)."""
+        return ()
 
     def truth(self) -> dict[str, FloatArray]:
-        """Ground-truth quantities by name (arrays, SI), for metrics only."""
+        """Ground-truth quantities by name (arrays, SI), for tasks and metrics only."""
         return {}
 
     def adjust(self, name: str, value: float) -> None:
-        """Change the quantity ``name`` (one of :attr:`adjustable`) to ``value`` (SI) now."""
-        raise ConfigError(
-            f"{type(self).__name__} has no adjustable quantity {name!r}; it offers "
-            f"{', '.join(sorted(self.adjustable)) or 'none'}")
+        """Change the quantity ``name`` (one of :attr:`adjustable`) to ``value`` (SI) now.
+
+        Raises
+        ------
+        ConfigError
+            ``name`` is not adjustable, or ``value`` is outside its range.
+        """
+        check_adjustment(type(self).__name__, self.adjustable, name, value)
+        self._adjust(name, float(value))
+
+    def _adjust(self, name: str, value: float) -> None:
+        """Apply a checked adjustment; plants with :attr:`adjustable` quantities override."""
+        raise ConfigError(f"{type(self).__name__} lists {name!r} as adjustable but does "
+                          "not implement _adjust")
 
     def close(self) -> None:
         """Close every device the plant owns; idempotent."""

@@ -1,20 +1,21 @@
 """PNG plots of a run: what happened next to what was wanted.
 
-Uses matplotlib's non-interactive Agg backend, so plots work on machines without a screen.
+Figures are built with matplotlib's object-oriented API (:class:`matplotlib.figure.Figure`
+drawn by the Agg canvas), so plots work on machines without a screen and the process-wide
+backend of a program that imports handeye-hal is never touched.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from handeye_hal.arrays import FloatArray
+from handeye_hal.runlog import RunLog
 
 __all__ = ["plot_standard", "time_plot", "xy_plot"]
 
@@ -34,8 +35,8 @@ def time_plot(
     panels : sequence of (ylabel, [(label, y), ...])
         One panel per entry; each ``y`` has the shape of ``t``.
     """
-    fig, axes = plt.subplots(len(panels), 1, sharex=True, squeeze=False,
-                             figsize=(8, 2.4 * len(panels) + 0.6))
+    fig = Figure(figsize=(8, 2.4 * len(panels) + 0.6))
+    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)
     for ax, (ylabel, series) in zip(axes[:, 0], panels, strict=True):
         for label, y in series:
             style = "--" if label.startswith(("wanted", "reference", "set-point")) else "-"
@@ -45,11 +46,7 @@ def time_plot(
         ax.legend(loc="upper right", fontsize="small")
     axes[-1, 0].set_xlabel(xlabel)
     fig.suptitle(title)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def xy_plot(
@@ -66,7 +63,8 @@ def xy_plot(
 
     Short series (up to 50 points, e.g. a few images or a single goal) get markers.
     """
-    fig, ax = plt.subplots(figsize=(6, 5.5))
+    fig = Figure(figsize=(6, 5.5))
+    ax = fig.subplots()
     for label, x, y in series:
         marker = ("o" if np.size(x) == 1 else ".") if np.size(x) <= 50 else None
         ax.plot(x, y, label=label, linewidth=1.0, marker=marker)
@@ -81,39 +79,46 @@ def xy_plot(
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
     ax.set_title(title)
+    return _save(fig, path)
+
+
+def _save(fig: Figure, path: Path) -> Path:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    FigureCanvasAgg(fig).print_png(str(path))
     return path
 
 
-def plot_standard(log: Mapping[str, FloatArray], directory: Path, title: str) -> list[Path]:
+def plot_standard(log: RunLog, directory: Path, title: str) -> list[Path]:
     """Plot every joint against its reference, and every pressure against its set-point.
 
-    Columns follow the runner's naming: ``q.<joint>``, ``q_ref.<joint>``, ``p.<channel>``,
-    ``p_cmd.<channel>``. Angles are shown in degrees.
+    Reads the runner's signals ``q``, ``q_ref``, ``p`` and ``p_cmd``; angles in degrees.
     """
-    if "t" not in log or log["t"].size == 0:
+    if "t" not in log or log.rows == 0:
         return []
     t = log["t"]
     written = []
-    joints = [c[2:] for c in log if c.startswith("q.")]
-    if joints:
+    if "q" in log:
+        signal = log.signal("q")
+        q, q_ref = log["q"], log["q_ref"]
+        units = signal.unit.split(",")
+        units = units * q.shape[1] if len(units) == 1 else units
         panels = []
-        for joint in joints:
-            series = [("realised", np.degrees(log[f"q.{joint}"]))]
-            if f"q_ref.{joint}" in log:
-                series.insert(0, ("wanted", np.degrees(log[f"q_ref.{joint}"])))
-            panels.append((f"{joint} [deg]", series))
+        for j, joint in enumerate(signal.labels):
+            scale = 180 / np.pi if units[j] == "rad" else 1.0
+            series = [("realised", scale * q[:, j])]
+            if np.any(np.isfinite(q_ref[:, j])):
+                series.insert(0, ("wanted", scale * q_ref[:, j]))
+            label = "deg" if units[j] == "rad" else units[j]
+            panels.append((f"{joint} [{label}]", series))
         written.append(time_plot(directory / "joints.png", t, panels, title=f"{title}: joints"))
-    channels = [c[2:] for c in log if c.startswith("p.")]
-    if channels:
+    if "p" in log:
+        p, p_cmd = log["p"], log["p_cmd"]
         panels = []
-        for channel in channels:
-            series = [("measured", log[f"p.{channel}"] / 1e3)]
-            if f"p_cmd.{channel}" in log:
-                series.insert(0, ("set-point", log[f"p_cmd.{channel}"] / 1e3))
+        for c, channel in enumerate(log.signal("p").labels):
+            series = [("measured", p[:, c] / 1e3)]
+            if np.any(np.isfinite(p_cmd[:, c])):
+                series.insert(0, ("set-point", p_cmd[:, c] / 1e3))
             panels.append((f"{channel} [kPa]", series))
         written.append(
             time_plot(directory / "pressures.png", t, panels, title=f"{title}: pressures")

@@ -5,7 +5,7 @@ A run directory holds:
 ``config.toml``       the resolved scenario (SI keys, defaults filled); runnable again
 ``manifest.json``     versions, seed, status, wall and simulated time, overruns
 ``log.csv``           the time series, one row per tick, one named column per signal
-``log.columns.json``  unit and meaning of every column
+``log.columns.json``  the declared signals: name, unit, shape, meaning, columns
 ``metrics.json``      named scalar metrics (written at the end, also after a failure)
 ``run.log``           the text log of the run
 ``plots/*.png``       what happened next to what was wanted
@@ -26,7 +26,7 @@ import logging
 import math
 import platform
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -35,6 +35,8 @@ import tomli_w
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
+from handeye_hal.runlog import RunLog
+from handeye_hal.signals import Signal, SignalError
 
 __all__ = ["RunRecorder", "load_log", "package_versions"]
 
@@ -43,6 +45,9 @@ _PACKAGES = (
     "scipy", "matplotlib", "exudyn", "python-can", "canopen", "pymunk",
     "opencv-python-headless", "filterpy", "pythonfmu", "fmpy",
 )
+
+LOG_FORMAT = "handeye-log/2"
+"""Version of ``log.columns.json``'s layout."""
 
 _PACKAGE_LOGGERS = ("handeye_hal", "handeye_plants", "handeye_drivers", "handeye_controllers")
 
@@ -58,15 +63,38 @@ def package_versions() -> dict[str, str]:
     return versions
 
 
-def load_log(directory: str | Path) -> dict[str, FloatArray]:
-    """Load a run's ``log.csv`` as a column name -> array mapping (shape (N,) each)."""
-    path = Path(directory) / "log.csv"
-    with path.open(newline="", encoding="utf-8") as handle:
-        reader = csv.reader(handle)
-        header = next(reader)
-        rows = [row for row in reader if len(row) == len(header)]
-    data = np.array(rows, dtype=float).reshape(len(rows), len(header))
-    return {name: data[:, i] for i, name in enumerate(header)}
+def load_log(directory: str | Path) -> RunLog:
+    """Load a run's log: every declared signal as an array of its shape, (N, *shape).
+
+    Rows cut short by a crash are dropped. ``log["q"]`` is (N, n_joints);
+    ``log.as_columns()`` gives the CSV's columns one by one.
+
+    Raises
+    ------
+    ConfigError
+        The directory holds no log, or its ``log.columns.json`` does not describe it.
+    """
+    directory = Path(directory)
+    try:
+        declared = json.loads((directory / "log.columns.json").read_text(encoding="utf-8"))
+        signals = [Signal.from_json(item) for item in declared["signals"]]
+        with (directory / "log.csv").open(newline="", encoding="utf-8") as handle:
+            reader = csv.reader(handle)
+            header = next(reader)
+            rows = [row for row in reader if len(row) == len(header)]
+    except (OSError, ValueError, KeyError, TypeError, StopIteration) as exc:
+        raise ConfigError(f"{str(directory)!r} holds no readable run log (log.csv with "
+                          f"log.columns.json): {exc}") from exc
+    expected = [c for s in signals for c in s.columns()]
+    if header != expected:
+        raise ConfigError(f"{directory}/log.csv has columns {header[:5]}..., but "
+                          f"log.columns.json declares {expected[:5]}...")
+    try:
+        table = np.array(rows, dtype=float).reshape(len(rows), len(header))
+    except ValueError as exc:
+        raise ConfigError(f"{directory}/log.csv holds a value that is not a number: {exc}"
+                          ) from exc
+    return RunLog(signals, table)
 
 
 class RunRecorder:
@@ -97,9 +125,9 @@ class RunRecorder:
             "platform": platform.platform(),
             "packages": package_versions(),
         }
-        self._columns: list[str] = []
-        self._index: set[str] = set()
-        self._units: dict[str, dict[str, str]] = {}
+        self._signals: tuple[Signal, ...] = ()
+        self._slices: dict[str, tuple[int, int]] = {}
+        self._width = 0
         self._data: list[FloatArray] = []
         self._csv_handle: IO[str] | None = None
         self._writer: Any = None
@@ -124,25 +152,48 @@ class RunRecorder:
         return float(self._manifest.get("wall_time", time.perf_counter() - self._start_wall))
 
     @property
-    def columns(self) -> tuple[str, ...]:
-        return tuple(self._columns)
+    def signals(self) -> tuple[Signal, ...]:
+        return self._signals
 
-    def declare(self, name: str, unit: str, description: str) -> None:
-        """Describe a column (before the first row)."""
-        self._units[name] = {"unit": unit, "description": description}
+    @property
+    def rows(self) -> int:
+        """Ticks recorded so far."""
+        return len(self._data)
 
-    def append(self, row: Mapping[str, float]) -> None:
-        """Add one tick. The first row fixes the columns; a later row's missing ones are NaN."""
-        if not self._columns:
-            self._start(list(row))
-        if len(row) > len(self._columns) or any(c not in self._index for c in row):
-            extra = sorted(set(row) - set(self._columns))
-            raise ValueError(f"log row has columns the first row did not have: {extra}")
-        values = np.fromiter(
-            (row.get(c, math.nan) for c in self._columns), dtype=float, count=len(self._columns)
-        )
-        self._data.append(values)
-        self._writer.writerow([_fmt(v) for v in values])
+    def start(self, signals: Sequence[Signal]) -> None:
+        """Fix the log's signals (names qualified, e.g. ``ctrl.error``) and write the
+        header of ``log.csv`` and ``log.columns.json``; once, before the first row."""
+        names = [s.name for s in signals]
+        duplicate = sorted({n for n in names if names.count(n) > 1})
+        if duplicate:
+            raise SignalError(f"signals declared twice: {duplicate}")
+        self._signals = tuple(signals)
+        self._slices = {}
+        offset = 0
+        for signal in signals:
+            self._slices[signal.name] = (offset, offset + signal.size)
+            offset += signal.size
+        self._width = offset
+        columns = [c for s in signals for c in s.columns()]
+        self._csv_handle = (self.directory / "log.csv").open("w", newline="", encoding="utf-8")
+        self._writer = csv.writer(self._csv_handle)
+        self._writer.writerow(columns)
+        described = {"format": LOG_FORMAT, "signals": [s.to_json() for s in signals]}
+        (self.directory / "log.columns.json").write_text(json.dumps(described, indent=2) + "\n")
+
+    def append(self, values: Mapping[str, FloatArray]) -> None:
+        """Add one tick: a value of its declared shape for every declared signal."""
+        if self._writer is None:
+            raise SignalError("append() before start(): declare the signals first")
+        row = np.full(self._width, math.nan)
+        for name, value in values.items():
+            try:
+                start, stop = self._slices[name]
+            except KeyError:
+                raise SignalError(f"log row has an undeclared signal {name!r}") from None
+            row[start:stop] = np.ravel(value)
+        self._data.append(row)
+        self._writer.writerow([_fmt(v) for v in row])
         if time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
 
@@ -151,12 +202,10 @@ class RunRecorder:
             self._csv_handle.flush()
         self._last_flush = time.monotonic()
 
-    def log(self) -> dict[str, FloatArray]:
-        """The rows so far as column name -> array (shape (N,))."""
-        if not self._data:
-            return {name: np.zeros(0) for name in self._columns}
-        table = np.vstack(self._data)
-        return {name: table[:, i] for i, name in enumerate(self._columns)}
+    def log(self) -> RunLog:
+        """The rows so far."""
+        table = np.vstack(self._data) if self._data else np.zeros((0, self._width))
+        return RunLog(self._signals, table)
 
     def update_manifest(self, **fields: Any) -> None:
         self._manifest.update(fields)
@@ -180,15 +229,6 @@ class RunRecorder:
             logging.getLogger().removeHandler(self._log_handler)
             self._log_handler.close()
             self._log_handler = None
-
-    def _start(self, columns: list[str]) -> None:
-        self._columns = columns
-        self._index = set(columns)
-        self._csv_handle = (self.directory / "log.csv").open("w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._csv_handle)
-        self._writer.writerow(columns)
-        described = {c: self._units.get(c, {"unit": "", "description": ""}) for c in columns}
-        (self.directory / "log.columns.json").write_text(json.dumps(described, indent=2) + "\n")
 
     def _write_manifest(self) -> None:
         path = self.directory / "manifest.json"

@@ -6,8 +6,8 @@ core. Duplicate names in one group are an error. Anywhere a name is accepted, a 
 ``"module:Class"`` reference works too.
 
 >>> registry = Registry()
->>> registry.groups()[:2]
-('plants', 'controllers')
+>>> registry.groups()
+('plants', 'controllers', 'drivers', 'tasks', 'perceivers')
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from __future__ import annotations
 import difflib
 import importlib
 import importlib.metadata
+import inspect
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,6 +33,7 @@ GROUPS: dict[str, str] = {
     "controllers": "handeye_hal.controllers",
     "drivers": "handeye_hal.drivers",
     "tasks": "handeye_hal.tasks",
+    "perceivers": "handeye_hal.perceivers",
 }
 """Kinds of plug-in and their entry-point groups."""
 
@@ -45,6 +47,7 @@ _EXTRAS: dict[str, str] = {
     "filterpy": "handeye-controllers[tracking]",
     "pythonfmu": "handeye-plants[fmu]",
     "fmpy": "handeye-plants[fmu]",
+    "handeye_perception": "handeye-perception",
 }
 
 
@@ -93,12 +96,41 @@ class Registry:
         return plugins[name]
 
     def load(self, kind: str, name: str) -> Any:
-        """Import and return the class (or factory) registered as ``name``."""
-        return _import_target(self.info(kind, name).target, name)
+        """Import and return the class registered as ``name``.
+
+        Only a class implementing the kind's interface (a :class:`~handeye_hal.Plant`,
+        :class:`~handeye_hal.Controller`, ...) is returned: a ``module:Class`` reference
+        to anything else (``os:abort``) is refused before anything is called.
+        """
+        target = _import_target(self.info(kind, name).target, name)
+        base = _interface(kind)
+        if not (inspect.isclass(target) and issubclass(target, base)):
+            raise PluginLoadError(
+                f"{name!r} is {_describe(target)}, not a {base.__name__} class; a {kind[:-1]} "
+                f"must be a subclass of handeye_hal.{base.__name__}")
+        return target
 
     def find_kind(self, name: str) -> list[PluginInfo]:
         """Return the registrations of ``name`` in every kind (for ``handeye check``)."""
         return [self.plugins(kind)[name] for kind in GROUPS if name in self.plugins(kind)]
+
+
+def _interface(kind: str) -> type:
+    """The interface every plug-in of ``kind`` implements (imported late: no cycles)."""
+    from handeye_hal.controller import Controller
+    from handeye_hal.driver import Driver
+    from handeye_hal.perception import Perceiver
+    from handeye_hal.plant import Plant
+    from handeye_hal.task import Task
+
+    return {"plants": Plant, "controllers": Controller, "drivers": Driver, "tasks": Task,
+            "perceivers": Perceiver}[kind]
+
+
+def _describe(target: Any) -> str:
+    if inspect.isclass(target):
+        return f"the class {target.__module__}.{target.__qualname__}"
+    return f"a {type(target).__name__}"
 
 
 def _read_group(kind: str) -> dict[str, PluginInfo]:

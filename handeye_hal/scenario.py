@@ -1,7 +1,7 @@
 """Scenario files: TOML -> validated, frozen :class:`Scenario` with every value in SI.
 
-A scenario names a plant (or drivers), a controller and a task, each with its parameters
-beside its ``name``::
+A scenario names a plant (or drivers), a controller, a task and the perceivers of its
+perception stage, each with its parameters beside its ``name``::
 
     name = "quickstart"
     duration = 10.0          # s
@@ -19,11 +19,15 @@ beside its ``name``::
     name = "joint-trajectory"
     amplitude_deg = 30
 
+    [perception.object]      # a camera rig's perceivers, by label
+    name = "blob"
+
 Plug-in parameters are checked against the plug-in's own signature at load time.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from collections.abc import Mapping, Sequence
@@ -33,8 +37,11 @@ from types import MappingProxyType
 from typing import Any
 
 from handeye_hal.errors import ConfigError, HandeyeError
+from handeye_hal.overrides import apply_overrides
 from handeye_hal.params import bind_parameters
+from handeye_hal.plant import Plant, check_adjustment
 from handeye_hal.registry import Registry, default_registry
+from handeye_hal.units import Seconds, split_unit
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -100,6 +107,8 @@ class Scenario:
     recording : RecordingConfig
     events : tuple of Event
         Changes to the plant during the run, in time order.
+    perception : mapping of str to PluginConfig
+        The perceivers of the perceive stage, by label.
     source : Path or None
         The file the scenario was read from.
     """
@@ -116,6 +125,8 @@ class Scenario:
     description: str = ""
     recording: RecordingConfig = RecordingConfig()
     events: tuple[Event, ...] = ()
+    perception: Mapping[str, PluginConfig] = field(
+        default_factory=lambda: MappingProxyType({}))
     source: Path | None = None
 
     @property
@@ -138,6 +149,8 @@ class Scenario:
             out["drivers"] = [_plugin_dict(d) for d in self.drivers]
         out["controller"] = _plugin_dict(self.controller)
         out["task"] = _plugin_dict(self.task)
+        if self.perception:
+            out["perception"] = {label: _plugin_dict(c) for label, c in self.perception.items()}
         out["recording"] = {"plots": self.recording.plots,
                             "flush_interval": self.recording.flush_interval}
         if self.events:
@@ -151,6 +164,9 @@ def _plugin_dict(config: PluginConfig) -> dict[str, Any]:
 
 
 def _plain(value: Any) -> Any:
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)
+                if getattr(value, f.name) is not None}
     if isinstance(value, tuple):
         return [_plain(v) for v in value]
     if hasattr(value, "value") and not isinstance(value, (int, float, str, bool)):
@@ -163,8 +179,8 @@ def _plain(value: Any) -> Any:
 def _top_level(
     *,
     name: str,
-    duration: float,
-    period: float,
+    duration: Seconds,
+    period: Seconds,
     seed: int = 0,
     realtime: bool = False,
     description: str = "",
@@ -172,15 +188,15 @@ def _top_level(
     """Schema of the scenario's top-level keys (plug-in tables are handled apart)."""
 
 
-def _recording(*, plots: bool = True, flush_interval: float = 0.5) -> None:
+def _recording(*, plots: bool = True, flush_interval: Seconds = 0.5) -> None:
     """Schema of the ``[recording]`` table."""
 
 
-def _event(*, at: float, set: dict[str, float]) -> None:
+def _event(*, at: Seconds, set: dict[str, float]) -> None:
     """Schema of one ``[[events]]`` table: ``at`` [s] and a table of plant quantities."""
 
 
-_SECTIONS = ("plant", "drivers", "controller", "task", "recording", "events")
+_SECTIONS = ("plant", "drivers", "controller", "task", "recording", "events", "perception")
 
 
 def load_scenario(
@@ -258,14 +274,32 @@ def parse_scenario(
     recording = RecordingConfig(**bind_parameters(_recording, recording_raw, path="recording"))
     if recording.flush_interval <= 0:
         raise ConfigError("must be > 0 s", path="recording.flush_interval")
-    events = _events(raw.get("events", []), fields["duration"], plant is not None)
+    plant_class = registry.load("plants", plant.name) if plant is not None else None
+    events = _events(raw.get("events", []), fields["duration"], plant_class)
+    perception = _perception(raw.get("perception", {}), registry)
     return Scenario(
         plant=plant, drivers=drivers, controller=controller, task=task,
-        recording=recording, events=events, source=source, **fields,
+        recording=recording, events=events, perception=MappingProxyType(perception),
+        source=source, **fields,
     )
 
 
-def _events(raw: Any, duration: float, has_plant: bool) -> tuple[Event, ...]:
+def _perception(raw: Any, registry: Registry) -> dict[str, PluginConfig]:
+    if not isinstance(raw, Mapping):
+        raise ConfigError("expected a table of perceivers by label ([perception.<label>])",
+                          path="perception")
+    out = {}
+    for label, table in raw.items():
+        if not label.isidentifier():
+            raise ConfigError("a perceiver's label must be an identifier (letters, digits, "
+                              "_)", path=f"perception.{label}")
+        out[label] = _plugin_table(table, f"perception.{label}", "perceivers", registry)
+    return out
+
+
+def _events(raw: Any, duration: float, plant: type[Plant] | None) -> tuple[Event, ...]:
+    """``[[events]]``: names and values checked against the plant's ``adjustable``
+    quantities (units and ranges) before anything runs."""
     if not isinstance(raw, list):
         raise ConfigError("expected an array of tables ([[events]])", path="events")
     events = []
@@ -273,17 +307,31 @@ def _events(raw: Any, duration: float, has_plant: bool) -> tuple[Event, ...]:
         path = f"events[{i}]"
         if not isinstance(table, Mapping):
             raise ConfigError("expected a table", path=path)
+        if plant is None:
+            raise ConfigError("events change a simulated plant; this scenario has none",
+                              path=path)
         bound = bind_parameters(_event, table, path=path)
         if not 0 <= bound["at"] <= duration:
             raise ConfigError(f"must be in [0, duration] s, got {bound['at']}", path=f"{path}.at")
         changes = {}
         for key, value in bound["set"].items():
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"expected a number, got {value!r}", path=f"{path}.set.{key}")
-            changes[key] = float(value)
-        if not has_plant:
-            raise ConfigError("events change a simulated plant; this scenario has none",
-                              path=path)
+            where = f"{path}.set.{key}"
+            name, factor, unit = (key, None, None) if key in plant.adjustable \
+                else split_unit(key)
+            quantity = plant.adjustable.get(name)
+            if quantity is not None and factor is not None and unit != quantity.unit:
+                raise ConfigError(f"the suffix gives {unit}, but {name!r} is in "
+                                  f"{quantity.unit}", path=where)
+            if isinstance(value, bool):
+                value = float(value)
+            if not isinstance(value, (int, float)):
+                raise ConfigError(f"expected a number, got {value!r}", path=where)
+            value = float(value) * (factor or 1.0)
+            try:
+                check_adjustment(plant.__name__, plant.adjustable, name, value)
+            except ConfigError as exc:
+                raise exc.at(where) from exc
+            changes[name] = value
         events.append(Event(at=bound["at"], changes=MappingProxyType(changes)))
     return tuple(sorted(events, key=lambda e: e.at))
 
@@ -312,59 +360,3 @@ def _plugin_table(table: Any, section: str, kind: str, registry: Registry) -> Pl
     values = {k: v for k, v in table.items() if k != "name"}
     params = bind_parameters(factory, values, path=section)
     return PluginConfig(kind=kind, name=name, params=MappingProxyType(params))
-
-
-def apply_overrides(raw: Mapping[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
-    """Return a copy of ``raw`` with ``"a.b.c=value"`` overrides applied.
-
-    ``value`` is read as a TOML value (``3``, ``0.5``, ``true``, ``"text"``, ``[1, 2]``);
-    anything that is not valid TOML is taken as a plain string. Array entries are
-    addressed by index: ``drivers.0.channel=vcan0``.
-
-    >>> apply_overrides({"plant": {"joints": 1}}, ["plant.joints=3", "seed=7"])
-    {'plant': {'joints': 3}, 'seed': 7}
-    """
-    data = _deep_copy(raw)
-    for item in overrides:
-        key, sep, text = item.partition("=")
-        if not sep or not key.strip():
-            raise ConfigError(f"override {item!r} is not of the form dotted.key=value")
-        try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            value = text
-        parts = key.strip().split(".")
-        node: Any = data
-        for depth, part in enumerate(parts[:-1]):
-            nxt = _child(node, part, ".".join(parts[: depth + 1]))
-            node = nxt
-        last = parts[-1]
-        if isinstance(node, list):
-            node[_index(node, last, key)] = value
-        else:
-            node[last] = value
-    return data
-
-
-def _child(node: Any, part: str, path: str) -> Any:
-    if isinstance(node, list):
-        return node[_index(node, part, path)]
-    if part not in node:
-        node[part] = {}
-    if not isinstance(node[part], (dict, list)):
-        raise ConfigError(f"cannot set a key inside {type(node[part]).__name__}", path=path)
-    return node[part]
-
-
-def _index(node: list[Any], part: str, path: str) -> int:
-    if not part.isdigit() or int(part) >= len(node):
-        raise ConfigError(f"expected an index below {len(node)}, got {part!r}", path=path)
-    return int(part)
-
-
-def _deep_copy(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {k: _deep_copy(v) for k, v in value.items()}
-    if isinstance(value, list):
-        return [_deep_copy(v) for v in value]
-    return value

@@ -7,15 +7,20 @@ it was sensed or commanded.
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from handeye_hal.arrays import FloatArray, frozen_array
+from handeye_hal.errors import ConfigError
+from handeye_hal.signals import Signal
 
 __all__ = [
+    "Attention",
     "CameraIntrinsics",
     "Command",
     "CommandMode",
@@ -184,6 +189,22 @@ class Frame:
 
 
 @dataclass(frozen=True)
+class Attention:
+    """Where a perceiver should look first in the next frame.
+
+    Attributes
+    ----------
+    centre : ndarray, shape (2,)
+        Expected image position [px] relative to the image centre (x right, y down).
+    """
+
+    centre: FloatArray
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "centre", frozen_array(self.centre, (2,), "centre"))
+
+
+@dataclass(frozen=True)
 class PressureState:
     """Measured pressures of a valve set.
 
@@ -251,6 +272,9 @@ class RigDescription:
     camera : CameraIntrinsics or None
     has_gripper : bool
         Whether ``Command.gripper_active`` is honoured.
+    features : mapping of str to tuple of Signal
+        The perception stage's labels and the features each gives
+        (``Observation.features[label][name]``).
     """
 
     control_period: float
@@ -262,6 +286,8 @@ class RigDescription:
     pressure_bits: int = 0
     camera: CameraIntrinsics | None = None
     has_gripper: bool = False
+    features: Mapping[str, tuple[Signal, ...]] = field(
+        default_factory=lambda: MappingProxyType({}))
 
     @property
     def n_joints(self) -> int:
@@ -282,6 +308,26 @@ class RigDescription:
         }
         return frozenset(name for name, ok in present.items() if ok)
 
+    def require_features(self, owner: str, label: str, names: tuple[str, ...],
+                         example: str = "blob") -> None:
+        """Raise a clear error unless the perceiver ``label`` gives the features ``names``.
+
+        ``example`` names a perceiver plug-in that would, for the message's fix.
+        """
+        if label not in self.features:
+            have = ", ".join(self.features) or "none"
+            raise ConfigError(
+                f"{owner} reads the features {', '.join(names)} of a perceiver labelled "
+                f"{label!r}, and the scenario has {have}; add a [perception.{label}] table "
+                f"(e.g. name = {example!r})")
+        given = {s.name for s in self.features[label]}
+        missing = [n for n in names if n not in given]
+        if missing:
+            raise ConfigError(
+                f"{owner} reads the features {', '.join(missing)} of perceiver {label!r}, "
+                f"which gives only {', '.join(sorted(given)) or 'none'}; choose a perceiver "
+                f"that gives them (e.g. {example!r})", path=f"perception.{label}")
+
 
 @dataclass(frozen=True)
 class Observation:
@@ -291,6 +337,9 @@ class Observation:
     joints: JointState | None = None
     frame: Frame | None = None
     pressures: PressureState | None = None
+    features: Mapping[str, Mapping[str, FloatArray]] = field(
+        default_factory=lambda: MappingProxyType({}))
+    """The perception stage's output for ``frame``: label -> feature name -> array."""
 
 
 @dataclass(frozen=True)
@@ -330,12 +379,16 @@ class Command:
         Pressure set-points [Pa].
     gripper_active : bool or None
         Grip (True) or release (False).
+    attention : mapping of str to Attention
+        Where the perceivers (by label) should look first in the next frame.
     """
 
     joints: JointCommand | None = None
     pressures: FloatArray | None = None
     gripper_active: bool | None = None
+    attention: Mapping[str, Attention] = field(default_factory=lambda: MappingProxyType({}))
 
     def __post_init__(self) -> None:
         if self.pressures is not None:
             _freeze(self, "pressures")
+        object.__setattr__(self, "attention", MappingProxyType(dict(self.attention)))

@@ -42,3 +42,27 @@ def scenario_file(tmp_path: Path):  # type: ignore[no-untyped-def]
         return path
 
     return write
+
+
+def blob_perception(**labels: dict):  # type: ignore[no-untyped-def]
+    """A perceive stage of blob perceivers by label (default: one labelled ``object``)."""
+    from handeye_hal.perception import Perception
+    from handeye_perception.blob import BlobPerceiver
+
+    labels = labels or {"object": {}}
+    return Perception({label: BlobPerceiver(**params) for label, params in labels.items()})
+
+
+def camera_rig(plant, period: float, perception):  # type: ignore[no-untyped-def]
+    """The rig description of ``plant`` with ``perception`` reset on its camera."""
+    import numpy as np
+
+    perception.reset(plant.devices.camera.intrinsics, np.random.default_rng(0))
+    return plant.devices.describe(period, perception.signals())
+
+
+def with_features(observation, perception):  # type: ignore[no-untyped-def]
+    """``observation`` with the features ``perception`` finds in its frame."""
+    import dataclasses
+
+    return dataclasses.replace(observation, features=perception(observation.frame))

@@ -7,7 +7,6 @@ channels ordered agonist, antagonist joint by joint) to an open-loop controller.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -15,10 +14,13 @@ from numpy.typing import NDArray
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
+from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.plotting import time_plot, xy_plot
+from handeye_hal.runlog import RunLog
 from handeye_hal.task import Task
 from handeye_hal.types import Reference, RigDescription
+from handeye_hal.units import Pascals, Seconds
 
 __all__ = ["PressureHysteresisTask", "branch_gap"]
 
@@ -79,10 +81,11 @@ class PressureHysteresisTask(Task):
 
     requires = frozenset({"robot", "valves"})
 
-    def __init__(self, *, joint: int = 0, total_pressure: float = 4.4e5,
-                 sweep_amplitude: float = 4.0e5, slow_period: float = 40.0,
-                 fast_period: float = 4.0, cycles: int = 2, step_difference: float = 1.2e5,
-                 hold: float = 200.0, settle: float = 10.0, rest: float = 2.0) -> None:
+    def __init__(self, *, joint: int = 0, total_pressure: Pascals = 4.4e5,
+                 sweep_amplitude: Pascals = 4.0e5, slow_period: Seconds = 40.0,
+                 fast_period: Seconds = 4.0, cycles: int = 2,
+                 step_difference: Pascals = 1.2e5, hold: Seconds = 200.0,
+                 settle: Seconds = 10.0, rest: Seconds = 2.0) -> None:
         for key, value in (("total_pressure", total_pressure), ("slow_period", slow_period),
                            ("fast_period", fast_period), ("hold", hold), ("rest", rest)):
             if not value > 0:
@@ -116,8 +119,9 @@ class PressureHysteresisTask(Task):
         """Length of the whole programme [s]."""
         return self._phases[-1]
 
-    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
-        super().reset(rig, rng, plant)
+    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None,
+              perception: Perception | None = None) -> None:
+        super().reset(rig, rng, plant, perception)
         if rig.n_channels != 2 * rig.n_joints:
             raise ConfigError(f"needs two valve channels per joint; the rig has "
                               f"{rig.n_joints} joints and {rig.n_channels} channels")
@@ -154,17 +158,16 @@ class PressureHysteresisTask(Task):
     def finished(self) -> bool:
         return self._finished
 
-    def _columns(self, log: Mapping[str, FloatArray]) -> tuple[FloatArray, FloatArray,
-                                                                FloatArray]:
-        agonist, antagonist = self.rig.valve_channels[2 * self.joint: 2 * self.joint + 2]
-        name = self.rig.joint_names[self.joint]
-        return log["t"], log[f"p_cmd.{agonist}"] - log[f"p_cmd.{antagonist}"], log[f"q.{name}"]
+    def _columns(self, log: RunLog) -> tuple[FloatArray, FloatArray, FloatArray]:
+        p_cmd = log["p_cmd"]
+        dp = p_cmd[:, 2 * self.joint] - p_cmd[:, 2 * self.joint + 1]
+        return log["t"], dp, log["q"][:, self.joint]
 
     def _cycle(self, t: FloatArray, rate: int) -> NDArray[np.bool_]:
         start = self._phases[1 + rate] - self.periods[rate]
         return (t >= start) & (t < self._phases[1 + rate])
 
-    def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
+    def metrics(self, log: RunLog) -> dict[str, float]:
         t, dp, theta = self._columns(log)
         out = {}
         for rate, key in ((0, "loop_width_deg_slow"), (1, "loop_width_deg_fast")):
@@ -172,13 +175,14 @@ class PressureHysteresisTask(Task):
             out[key] = branch_gap(dp[mask], np.degrees(theta[mask])) if mask.any() else math.nan
         step = self._phases[2]
         settled = np.interp(step + self.settle, t, theta)
-        if t[-1] >= step + self.hold - 1.5 * self.rig.control_period:
+        period = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+        if t[-1] >= step + self.hold - 1.5 * period:
             out["creep_deg_200s"] = float(np.degrees(theta[-1] - settled))
         else:
             out["creep_deg_200s"] = math.nan
         return out
 
-    def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
+    def plot(self, log: RunLog, directory: Path) -> list[Path]:
         t, dp, theta = self._columns(log)
         series = []
         for rate, label in ((0, f"slow ({self.periods[0]:g} s cycle)"),

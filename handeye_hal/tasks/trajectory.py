@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from pathlib import Path
 from typing import Literal
 
@@ -11,11 +10,14 @@ import numpy as np
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
+from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.plotting import time_plot, xy_plot
+from handeye_hal.runlog import RunLog
 from handeye_hal.task import Task
 from handeye_hal.tasks.metrics import tracking_metrics
 from handeye_hal.types import Reference, RigDescription
+from handeye_hal.units import Radians, Seconds
 
 __all__ = ["JointTrajectoryTask"]
 
@@ -57,8 +59,8 @@ class JointTrajectoryTask(Task):
     requires = frozenset({"robot"})
 
     def __init__(self, *, joint: int = 0, shape: Literal["sine", "sine-cos2-half"] = "sine",
-                 amplitude: float = 0.5, period: float = 2 * math.pi, offset: float = 0.0,
-                 hold: float = 0.0, metric_periods: int = 1) -> None:
+                 amplitude: Radians = 0.5, period: Seconds = 2 * math.pi,
+                 offset: Radians = 0.0, hold: Radians = 0.0, metric_periods: int = 1) -> None:
         if amplitude < 0:
             raise ConfigError(f"must be >= 0 rad, got {amplitude}", path="amplitude")
         if period <= 0:
@@ -86,8 +88,9 @@ class JointTrajectoryTask(Task):
                 0.5 * c * w * (math.cos(u) + math.cos(2 * u)),
                 -0.5 * c * w * w * (math.sin(u) + 2 * math.sin(2 * u)))
 
-    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
-        super().reset(rig, rng, plant)
+    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None,
+              perception: Perception | None = None) -> None:
+        super().reset(rig, rng, plant, perception)
         if not 0 <= self.joint < rig.n_joints:
             raise ConfigError(
                 f"joint index {self.joint} does not exist; the rig has {rig.n_joints} joints "
@@ -111,9 +114,8 @@ class JointTrajectoryTask(Task):
         q[self.joint], dq[self.joint], ddq[self.joint] = self.profile(t)
         return Reference(t=t, q=q, dq=dq, ddq=ddq)
 
-    def _columns(self, log: Mapping[str, FloatArray]) -> tuple[FloatArray, FloatArray, FloatArray]:
-        name = self.rig.joint_names[self.joint]
-        return log["t"], log[f"q_ref.{name}"], log[f"q.{name}"]
+    def _columns(self, log: RunLog) -> tuple[FloatArray, FloatArray, FloatArray]:
+        return log["t"], log["q_ref"][:, self.joint], log["q"][:, self.joint]
 
     def _window(self, t: FloatArray) -> FloatArray:
         """Boolean mask of the last ``metric_periods`` whole periods."""
@@ -124,7 +126,7 @@ class JointTrajectoryTask(Task):
         end = whole * self.period
         return (t >= end - periods * self.period - 1e-9) & (t < end - 1e-9)
 
-    def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
+    def metrics(self, log: RunLog) -> dict[str, float]:
         t, wanted, realised = self._columns(log)
         mask = self._window(t)
         speed = np.array([self.profile(float(x))[1] for x in t[mask]])
@@ -133,7 +135,7 @@ class JointTrajectoryTask(Task):
             out.update(self.recovery(log))
         return out
 
-    def recovery(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
+    def recovery(self, log: RunLog) -> dict[str, float]:
         """How the error reacts to the first scenario event (e.g. a payload change).
 
         ``baseline_rms_deg``: mean RMS error of the (up to) three whole periods before the
@@ -154,7 +156,7 @@ class JointTrajectoryTask(Task):
         return {"baseline_rms_deg": baseline, "peak_rms_after_change_deg": float(after.max()),
                 "recovery_periods": float(recovered[0] + 1) if recovered.size else math.nan}
 
-    def learning_curve(self, log: Mapping[str, FloatArray]) -> tuple[FloatArray, FloatArray]:
+    def learning_curve(self, log: RunLog) -> tuple[FloatArray, FloatArray]:
         """RMS error [deg] of each whole period; returns (period index, rms)."""
         t, wanted, realised = self._columns(log)
         index = np.floor(t / self.period + 1e-9).astype(int)
@@ -165,10 +167,10 @@ class JointTrajectoryTask(Task):
         ])
         return periods.astype(float), rms
 
-    def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
+    def plot(self, log: RunLog, directory: Path) -> list[Path]:
         t, wanted, realised = self._columns(log)
         mask = self._window(t)
-        name = self.rig.joint_names[self.joint]
+        name = log.signal("q").labels[self.joint]
         written = [
             time_plot(directory / "tracking.png", t,
                       [(f"{name} [deg]", [("wanted θd", np.degrees(wanted)),

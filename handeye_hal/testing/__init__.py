@@ -7,6 +7,7 @@ from handeye_hal.testing.conformance import (
     check_controller,
     check_driver,
     check_gripper,
+    check_perceiver,
     check_plant,
     check_plugin,
     check_robot,
@@ -19,12 +20,14 @@ from handeye_hal.testing.fakes import (
     FakeGripper,
     FakeRobot,
     FakeValve,
+    IdleController,
     ProportionalJointController,
 )
 
 __all__ = [
     "ConformanceError", "FakeArmPlant", "FakeCamera", "FakeGripper", "FakeRobot", "FakeValve",
-    "ProportionalJointController", "Report", "check_camera", "check_controller",
-    "check_driver", "check_gripper", "check_plant", "check_plugin", "check_robot",
+    "IdleController", "ProportionalJointController", "Report", "check_camera", "check_controller",
+    "check_driver", "check_gripper", "check_perceiver", "check_plant", "check_plugin",
+    "check_robot",
     "check_task", "check_valve",
 ]

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import Annotated
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from handeye_hal.controller import Controller
 from handeye_hal.devices import Camera, Gripper, PressureValve, Robot
 from handeye_hal.errors import ConfigError, SimulationDivergedError
 from handeye_hal.plant import DeviceSet, Plant
+from handeye_hal.signals import Signal
 from handeye_hal.types import (
     CameraIntrinsics,
     Command,
@@ -34,9 +36,10 @@ from handeye_hal.types import (
     ValveState,
     ValveStatus,
 )
+from handeye_hal.units import Pascals, Radians, RadiansPerSecond, Seconds, Unit
 
 __all__ = ["FakeArmPlant", "FakeCamera", "FakeGripper", "FakeRobot", "FakeValve",
-           "ProportionalJointController"]
+           "IdleController", "ProportionalJointController"]
 
 
 class _State:
@@ -125,12 +128,18 @@ class FakeValve(PressureValve):
 
 
 class FakeCamera(Camera):
-    """A grey camera seeing a white disc whose image position follows joints 1 and 2."""
+    """A grey camera seeing a white disc whose image position follows joints 1 and 2.
+
+    At zero joint angles the disc is ``offset`` [px] from the image centre; turning joint
+    1 (2) moves it in x (y), so a camera controller has something to correct.
+    """
 
     def __init__(self, state: _State, *, width: int = 80, height: int = 64,
-                 frame_period: float = 0.04, name: str = "fake-arm.camera") -> None:
+                 frame_period: float = 0.04, offset: tuple[float, float] = (0.0, 0.0),
+                 name: str = "fake-arm.camera") -> None:
         super().__init__(name)
         self._state = state
+        self._offset = offset
         f = 0.8 * width
         self._intrinsics = CameraIntrinsics(
             width=width, height=height,
@@ -147,9 +156,10 @@ class FakeCamera(Camera):
         """Where the disc appears [px] for the current joint angles."""
         k = self._intrinsics
         q = self._state.q
-        x = k.K[0, 2] + k.K[0, 0] * math.tan(float(np.clip(q[0], -1.2, 1.2))) * 0.5
-        y = k.K[1, 2] + k.K[1, 1] * math.tan(float(np.clip(q[1] if q.size > 1 else 0.0,
-                                                           -1.2, 1.2))) * 0.5
+        x = k.K[0, 2] + self._offset[0] + k.K[0, 0] * math.tan(
+            float(np.clip(q[0], -1.2, 1.2))) * 0.5
+        y = k.K[1, 2] + self._offset[1] + k.K[1, 1] * math.tan(
+            float(np.clip(q[1] if q.size > 1 else 0.0, -1.2, 1.2))) * 0.5
         return x, y
 
     def _capture(self) -> Frame:
@@ -179,6 +189,9 @@ class FakeGripper(Gripper):
 class FakeArmPlant(Plant):
     """First-order joints: ``dq/dt = (target − q) / time_constant``.
 
+    A position set-point is reached exactly (the joint comes to rest) once the joint is
+    within ``rest_tolerance`` of it, as a real trajectory controller stops.
+
     Parameters
     ----------
     joints : int
@@ -199,16 +212,22 @@ class FakeArmPlant(Plant):
         [s]
     camera : bool
         Add a camera (80×64 px, 40 ms).
+    camera_offset : (float, float)
+        Where the camera's disc appears at zero joint angles [px from the image centre].
     gripper : bool
         Add a gripper.
     noise : float
         Standard deviation of joint-position measurement noise [rad].
+    rest_tolerance : float
+        Distance from a position set-point at which a joint stops on it [rad].
     """
 
-    def __init__(self, *, joints: int = 2, time_constant: float = 0.2, joint_range: float = 1.5,
-                 max_velocity: float = 3.0, valves: bool = False, supply: float = 5e5,
-                 pressure_time_constant: float = 0.05, camera: bool = False,
-                 gripper: bool = False, noise: float = 0.0) -> None:
+    def __init__(self, *, joints: int = 2, time_constant: Seconds = 0.2,
+                 joint_range: Radians = 1.5, max_velocity: RadiansPerSecond = 3.0,
+                 valves: bool = False, supply: Pascals = 5e5,
+                 pressure_time_constant: Seconds = 0.05, camera: bool = False,
+                 camera_offset: tuple[float, float] = (0.0, 0.0), gripper: bool = False,
+                 noise: Radians = 0.0, rest_tolerance: Radians = 1e-4) -> None:
         if joints < 1:
             raise ConfigError(f"must be >= 1, got {joints}", path="joints")
         for key, value in (("time_constant", time_constant), ("joint_range", joint_range),
@@ -219,6 +238,7 @@ class FakeArmPlant(Plant):
         if noise < 0:
             raise ConfigError(f"must be >= 0 rad, got {noise}", path="noise")
         self._tau = time_constant
+        self._rest_tolerance = rest_tolerance
         self._tau_p = pressure_time_constant
         self._range = joint_range
         self._supply = supply
@@ -231,7 +251,7 @@ class FakeArmPlant(Plant):
         self._devices = DeviceSet(
             robot=self._robot,
             valves=FakeValve(self._state, supply=supply) if valves else None,
-            camera=FakeCamera(self._state) if camera else None,
+            camera=FakeCamera(self._state, offset=camera_offset) if camera else None,
             gripper=FakeGripper(self._state) if gripper else None,
         )
 
@@ -242,6 +262,10 @@ class FakeArmPlant(Plant):
     @property
     def devices(self) -> DeviceSet:
         return self._devices
+
+    @property
+    def stochastic(self) -> bool:
+        return bool(self._robot._noise)
 
     def reset(self, seed: int | None = None) -> None:
         n, c = self._state.q.size, self._state.p.size
@@ -258,6 +282,9 @@ class FakeArmPlant(Plant):
             s.target = np.clip(s.q + s.velocity * self._tau, -self._range, self._range)
         previous = s.q.copy()
         s.q = s.q + (s.target - s.q) * (1 - math.exp(-dt / self._tau))
+        if s.mode is CommandMode.POSITION and not self._uses_valves:
+            arrived = np.abs(s.target - s.q) < self._rest_tolerance
+            s.q = np.where(arrived, s.target, s.q)
         s.dq = (s.q - previous) / dt
         s.t += dt
         if not np.all(np.isfinite(s.q)):
@@ -277,6 +304,11 @@ class FakeArmPlant(Plant):
             setattr(s, key, np.array(state[key], dtype=float))
         s.mode = CommandMode.POSITION if state["mode"][0] == 0 else CommandMode.VELOCITY
 
+    def signals(self) -> tuple[Signal, ...]:
+        n = self._state.q.size
+        return (Signal("q", "rad", "true joint positions", (n,),
+                       tuple(f"j{i + 1}" for i in range(n))),)
+
     def truth(self) -> dict[str, FloatArray]:
         return {"q": self._state.q.copy()}
 
@@ -295,7 +327,8 @@ class ProportionalJointController(Controller):
 
     requires = frozenset({"robot"})
 
-    def __init__(self, rig: RigDescription, *, gain: float = 5.0) -> None:
+    def __init__(self, rig: RigDescription, *, gain: Annotated[float, Unit("1/s")] = 5.0
+                 ) -> None:
         super().__init__(rig)
         if gain <= 0:
             raise ConfigError(f"must be > 0 1/s, got {gain}", path="gain")
@@ -322,5 +355,18 @@ class ProportionalJointController(Controller):
             return Command(joints=JointCommand(CommandMode.VELOCITY, v))
         return Command(joints=JointCommand(CommandMode.POSITION, q_ref))
 
+    def signals(self) -> tuple[Signal, ...]:
+        return (Signal("max_abs_error", "rad", "largest |q_ref − q| over the joints"),)
+
     def diagnostics(self) -> dict[str, float]:
         return {"max_abs_error": self._error}
+
+
+class IdleController(Controller):
+    """Sends nothing: the rig stays as the task leaves it (for checking tasks alone)."""
+
+    def reset(self, rng: np.random.Generator) -> None:
+        """Nothing to forget."""
+
+    def step(self, observation: Observation, reference: Reference) -> Command:
+        return Command()

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from handeye_controllers.vision import FrameAfterRest
+from handeye_controllers.camera_input import FrameAfterRest
 from handeye_hal.types import Frame, JointState
 
 IMAGE = np.zeros((4, 4), dtype=np.uint8)

@@ -46,8 +46,8 @@ def test_same_seed_same_log_other_seed_differs(tmp_path):
     other = load_scenario(SCENARIOS / "quickstart.toml", ["duration=1.0"], seed=2)
     run_scenario(other, tmp_path / "c", progress=False)
     a, b, c = (load_log(tmp_path / x) for x in "abc")
-    np.testing.assert_array_equal(a["q.j1"], b["q.j1"])
-    assert not np.array_equal(a["q.j1"], c["q.j1"])
+    np.testing.assert_array_equal(a["q"], b["q"])
+    assert not np.array_equal(a["q"], c["q"])
 
 
 def test_interrupted_run_keeps_what_was_recorded(tmp_path, monkeypatch):

@@ -22,7 +22,7 @@ def installed(tmp_path_factory):
     pkg.mkdir(parents=True)
     (root / "pyproject.toml").write_text(textwrap.dedent("""
         [build-system]
-        requires = ["setuptools>=68"]
+        requires = ["setuptools>=77"]
         build-backend = "setuptools.build_meta"
 
         [project]
@@ -39,6 +39,7 @@ def installed(tmp_path_factory):
         import numpy as np
 
         from handeye_hal import Command, CommandMode, Controller, JointCommand
+        from handeye_hal.units import Radians, RadiansPerSecond
 
 
         class BangBang(Controller):
@@ -46,7 +47,8 @@ def installed(tmp_path_factory):
 
             requires = frozenset({"robot"})
 
-            def __init__(self, rig, *, speed: float = 1.0, deadband: float = 0.01) -> None:
+            def __init__(self, rig, *, speed: RadiansPerSecond = 1.0,
+                         deadband: Radians = 0.01) -> None:
                 super().__init__(rig)
                 if speed <= 0:
                     raise ValueError(f"speed must be > 0 rad/s, got {speed}")

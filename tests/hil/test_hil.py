@@ -48,9 +48,8 @@ def reference(tmp_path_factory):
 
 def assert_same_run(log, reference):
     assert len(log["t"]) == len(reference["t"])
-    np.testing.assert_allclose(log["q.j2"], reference["q.j2"], atol=1e-12)  # rad
-    np.testing.assert_allclose(log["p_cmd.j2.agonist"], reference["p_cmd.j2.agonist"],
-                               atol=1e-6)  # Pa
+    np.testing.assert_allclose(log["q"], reference["q"], atol=1e-12)  # rad
+    np.testing.assert_allclose(log["p_cmd"], reference["p_cmd"], atol=1e-6)  # Pa
 
 
 def test_virtual_bus_lockstep_reproduces_the_in_process_run(tmp_path, reference):

@@ -7,17 +7,17 @@ import cv2
 import numpy as np
 import pytest
 
-from handeye_controllers.vision import find_blob
 from handeye_hal.errors import ConfigError
 from handeye_hal.recording import load_log
 from handeye_hal.runner import build, run_scenario
 from handeye_hal.scenario import load_scenario
 from handeye_hal.types import Frame
+from handeye_perception.moments import find_blob
 from handeye_plants.oscar import OscarPlant, forward_kinematics, inverse_kinematics, tool_pose
 from handeye_plants.oscar import camera as lens
 from handeye_plants.oscar.trajectory import INTERRUPT, TrajectoryGenerator
 
-from ..conftest import SCENARIOS
+from ..conftest import SCENARIOS, blob_perception, camera_rig, with_features
 
 B = [0.46, 0.0, 0.0, 0.50, 0.0, 0.21]
 E = [0.0, 0.51, 0.0, 0.0, 0.0, 0.0]
@@ -159,27 +159,35 @@ def test_positioning_task_runs_and_records_every_step(tmp_path):
     assert (tmp_path / "run" / "plots" / "positioning_errors.png").exists()
 
 
-def test_a_goal_left_early_keeps_its_last_error_for_the_remaining_steps():
+def test_a_goal_left_early_keeps_its_last_error_for_the_remaining_steps(tmp_path):
+    # one move, then the controller stops (it judged the goal reached): the error after that
+    # move counts for steps 2 and 3 too; scored from the log alone
+    from handeye_hal.runlog import RunLog
+    from handeye_hal.signals import qualified
     from handeye_hal.types import Command, JointState, Observation, Reference
+    from handeye_plants.oscar.scoring import error_table
     from handeye_plants.oscar.task import PositioningTask
 
     plant = OscarPlant()
+    perception = blob_perception()
     task = PositioningTask(goals=3, steps=3, timeout=1.0)
-    task.reset(plant.devices.describe(0.04), np.random.default_rng(0), plant)
-
-    def tick(t, moving):
+    task.reset(camera_rig(plant, 0.04, perception), np.random.default_rng(0), plant, perception)
+    rows = []
+    for k in range(1, 40):
+        t = 0.04 * k
+        task.direct(t)
         joints = JointState(t=t, q=plant.trajectory.q.copy(),
-                            dq=np.full(3, 0.1 if moving else 0.0))
-        task.update(Observation(t=t, joints=joints), Reference(t=t), Command(),
-                    {"tool_position": plant.tool_pose()[:3, 3]})
-
-    tick(0.04, moving=True)  # one move, then the controller stops (goal reached)
-    for k in range(2, 40):
-        tick(0.04 * k, moving=False)
-    assert task.signals()["goal"] == 1
-    first = task.errors[0]
+                            dq=np.full(3, 0.1 if k == 1 else 0.0))
+        task.judge(Observation(t=t, joints=joints), Reference(t=t), Command(),
+                   {"tool_position": plant.tool_pose()[:3, 3]})
+        values = task.diagnostics()
+        rows.append(np.concatenate([np.ravel(values[s.name]) for s in task.signals()]))
+    assert task.diagnostics()["goal"] >= 1
+    log = RunLog(qualified("task", task.signals()), np.array(rows))
+    distance, lateral = error_table(log, 3)
+    first = distance[0]
     assert np.isfinite(first[0]) and np.all(first == first[0])
-    assert np.all(task.lateral[0] == task.lateral[0][0])
+    assert np.all(lateral[0] == lateral[0][0])
     plant.close()
 
 
@@ -197,8 +205,10 @@ def test_the_goal_image_is_what_the_camera_sees_from_the_grasp_position():
     from handeye_plants.oscar.task import PositioningTask
 
     plant = OscarPlant()
+    perception = blob_perception()
     task = PositioningTask(goals=2)
-    task.reset(plant.devices.describe(0.04), np.random.default_rng(0), plant)
+    task.reset(camera_rig(plant, 0.04, perception), np.random.default_rng(0), plant, perception)
+    task.direct(0.0)  # the goal image is measured with the first goal
     x_d, y_d, area_d = task.reference(0.0).target
     assert math.hypot(x_d, y_d) > 40  # the optical-centre offset: not the image centre
     for x, y in ((0.7, 0.2), (0.85, -0.3)):
@@ -210,15 +220,39 @@ def test_the_goal_image_is_what_the_camera_sees_from_the_grasp_position():
     plant.close()
 
 
+def eye_in_hand(plant, **params):
+    """An eye-in-hand controller on ``plant`` with a blob perceiver, reset with seed 0."""
+    from handeye_controllers.eye_in_hand import EyeInHandController
+
+    perception = blob_perception()
+    controller = EyeInHandController(camera_rig(plant, 0.04, perception), **params)
+    controller.reset(np.random.default_rng(0))
+    controller.perception = perception  # for approach()
+    return controller
+
+
 def test_null_samples_initialise_the_hypercube():
+    plant = OscarPlant()
+    with_null = eye_in_hand(plant, null_samples=True)
+    x, y = with_null._learners[0].memory.arrays()
+    assert len(x) > 20 and np.all(x[:, :3] == 0) and np.all(y == 0)
+    assert len(eye_in_hand(plant, null_samples=False)._learners[0].memory) == 0
+    plant.close()
+
+
+def test_different_seeds_give_different_initial_weights():
     from handeye_controllers.eye_in_hand import EyeInHandController
 
     plant = OscarPlant()
-    with_null = EyeInHandController(plant.devices.describe(0.04), null_samples=True)
-    x, y = with_null._learners[0].memory.arrays()
-    assert len(x) > 20 and np.all(x[:, :3] == 0) and np.all(y == 0)
-    assert len(EyeInHandController(plant.devices.describe(0.04), null_samples=False)
-               ._learners[0].memory) == 0
+    perception = blob_perception()
+    rig = camera_rig(plant, 0.04, perception)
+    weights = []
+    for seed in (1, 1, 2):
+        controller = EyeInHandController(rig)
+        controller.reset(np.random.default_rng(seed))
+        weights.append(controller._learners[0].published)
+    np.testing.assert_array_equal(weights[0], weights[1])
+    assert not np.array_equal(weights[0], weights[2])
     plant.close()
 
 
@@ -231,8 +265,10 @@ def approach(controller, plant, moves):
     while made < moves:
         plant.step(0.04)  # a new frame, exposed at rest
         q = plant.trajectory.q.copy()
-        observation = Observation(t=plant.time, frame=plant.frame(),
-                                  joints=JointState(t=plant.time, q=q, dq=np.zeros(3)))
+        observation = with_features(
+            Observation(t=plant.time, frame=plant.frame(),
+                        joints=JointState(t=plant.time, q=q, dq=np.zeros(3))),
+            controller.perception)
         command = controller.step(observation, reference)
         assert command.joints is not None, "the goal was reached before the last move"
         plant.place_robot(command.joints.values)  # the move, finished at once
@@ -241,15 +277,14 @@ def approach(controller, plant, moves):
 
 
 def test_every_pair_of_rests_of_an_approach_is_a_learning_sample():
-    from handeye_controllers.eye_in_hand import STEP_SCALE, EyeInHandController
+    from handeye_controllers.eye_in_hand import STEP_SCALE
 
     def samples_after_three_moves(combine):
         plant = ideal_plant()
         plant.place_object(0.8, 0.0)
         plant.place_robot(inverse_kinematics([0.85, 0.05, 0.45]))
-        controller = EyeInHandController(plant.devices.describe(0.04), null_samples=False,
-                                         exploration=0.02, combine_moves=combine,
-                                         granularity=(10000,), tolerance=0.1)
+        controller = eye_in_hand(plant, null_samples=False, exploration=0.02,
+                                 combine_moves=combine, granularity=(10000,), tolerance=0.1)
         # an untrained network's moves could lose the object: small random moves instead
         controller._learners[0].set_weights(np.zeros(controller.network.n_weights))
         rests = [plant.trajectory.q.copy()]
@@ -271,36 +306,33 @@ def test_every_pair_of_rests_of_an_approach_is_a_learning_sample():
 
 
 def test_the_learned_state_round_trips_and_rebins_into_coarser_bins(tmp_path):
-    from handeye_controllers.eye_in_hand import EyeInHandController
-
     plant = ideal_plant()
     plant.place_object(0.8, 0.0)
     plant.place_robot(inverse_kinematics([0.85, 0.05, 0.45]))
-    rig = plant.devices.describe(0.04)
-    trained = EyeInHandController(rig, exploration=0.02, tolerance=0.1)
+    trained = eye_in_hand(plant, exploration=0.02, tolerance=0.1)
     trained._learners[0].set_weights(np.zeros(trained.network.n_weights))
     approach(trained, plant, 4)
     trained.save_learned(tmp_path / "learned")
     x, y, quality = trained._learners[0].memory.contents()
 
-    same = EyeInHandController(rig)
+    same = eye_in_hand(plant)
     same.load_learned(tmp_path / "learned")
     np.testing.assert_array_equal(same._learners[0].published, trained._learners[0].published)
     x2, y2, quality2 = same._learners[0].memory.contents()
     assert sorted(map(tuple, np.hstack([x2, y2]))) == sorted(map(tuple, np.hstack([x, y])))
     assert sorted(quality2) == sorted(quality)
 
-    coarse = EyeInHandController(rig, granularity=(2,))
+    coarse = eye_in_hand(plant, granularity=(2,))
     coarse.load_learned(tmp_path / "learned")
     memory = coarse._learners[0].memory
     cells = {memory.cell(row) for row in x}
     assert len(memory) == len(cells) < len(x)  # one sample per coarse cell
     with pytest.raises(ConfigError, match="hidden"):
-        EyeInHandController(rig, hidden=10).load_learned(tmp_path / "learned")
+        eye_in_hand(plant, hidden=10).load_learned(tmp_path / "learned")
     with pytest.raises(ConfigError, match="2 learners"):
-        two = EyeInHandController(rig, granularity=(4, 8))
+        two = eye_in_hand(plant, granularity=(4, 8))
         two.save_learned(tmp_path / "two")
-        EyeInHandController(rig, granularity=(4, 8, 16)).load_learned(tmp_path / "two")
+        eye_in_hand(plant, granularity=(4, 8, 16)).load_learned(tmp_path / "two")
     plant.close()
 
 
@@ -321,36 +353,50 @@ def test_a_run_saves_its_learned_state_and_the_next_starts_from_it(tmp_path):
 
 
 def test_the_task_waits_for_the_controller_to_see_the_last_move(tmp_path):
-    # with settle, every goal's last move is learned from; without, the next start hides it
-    def samples(settle):
-        scenario = load_scenario(SCENARIOS / "oscar-positioning.toml",
-                                 ["task.goals=6", "task.last=6", f"task.settle={settle}",
-                                  "controller.null_samples=false",
-                                  "controller.combine_moves=false"])
-        run_scenario(scenario, tmp_path / f"run{settle}", progress=False)
-        return load_log(tmp_path / f"run{settle}")["ctrl.samples"][-1]
-
-    assert samples(0.1) > samples(0.0)
+    # the next goal is placed no sooner than `settle` after the last move of a goal ended,
+    # and only in the next tick's direct stage, so the controller sees where it ended
+    scenario = load_scenario(SCENARIOS / "oscar-positioning.toml",
+                             ["task.goals=6", "task.settle=0.2", "task.timeout=4.0"])
+    run_scenario(scenario, tmp_path / "run", progress=False)
+    log = load_log(tmp_path / "run")
+    t, goal, done = log["t"], log["task.goal"], log["task.goal_done"] > 0
+    ended = np.all(np.isfinite(log["task.error"]), axis=1)
+    for g in range(5):
+        last_move = t[ended & (goal == g)].max()
+        left = t[done & (goal == g)][0]
+        assert left - last_move >= 0.2 - 1e-9
+        assert t[goal == g + 1].min() > left  # placed at the next tick, before sensing
 
 
 def test_old_samples_age_out_when_asked():
-    from handeye_controllers.eye_in_hand import EyeInHandController
-
     plant = OscarPlant()
-    rig = plant.devices.describe(0.04)
-    ageing = EyeInHandController(rig, max_age=30)  # forgets after 30 newer offers
-    seeded = EyeInHandController(rig)
+    ageing = eye_in_hand(plant, max_age=30)  # forgets after 30 newer offers
+    seeded = eye_in_hand(plant)
     assert len(ageing._learners[0].memory) < len(seeded._learners[0].memory)  # > 30 seeds
     with pytest.raises(ConfigError, match="max_age"):
-        EyeInHandController(rig, max_age=-1)
+        eye_in_hand(plant, max_age=-1)
     plant.close()
 
 
+def test_recovery_counts_the_goals_until_the_error_is_back():
+    from handeye_plants.oscar.scoring import recovery
+
+    before = np.full(50, 0.010)  # 10 mm before the turn
+    after = np.r_[np.full(30, 0.040), np.full(40, 0.012)]  # 4 cm, then back to 12 mm
+    # the first 10-goal window whose mean is at most 1.5 × 10 mm: one goal at 40 mm and
+    # nine at 12 mm (14.8 mm), starting 29 goals after the turn (two and eight: 17.6 mm)
+    assert recovery(np.r_[before, after], 50) == 29
+    assert math.isnan(recovery(np.r_[before, np.full(40, 0.04)], 50))  # never back
+
+
+@pytest.mark.slow
 def test_camera_rotation_is_applied_and_recovery_is_measured(tmp_path):
     scenario = load_scenario(SCENARIOS / "oscar-camera-rotation.toml",
-                             ["task.goals=8", "task.rotate_after=4", "task.last=4"])
+                             ["task.goals=60", "task.rotate_after=30", "task.last=20"])
     result = run_scenario(scenario, tmp_path / "run", progress=False)
-    assert "goals_to_recover_fine" in result.metrics
+    recovered = result.metrics["goals_to_recover_fine"]
+    # early in learning the error before the turn is large, so it is back within the run
+    assert 0 <= recovered <= 20
     bad = load_scenario(SCENARIOS / "oscar-camera-rotation.toml",
                         ["task.goals=8", "task.rotate_after=9"])
     with pytest.raises(ConfigError, match=r"task\.rotate_after"):
@@ -390,16 +436,19 @@ def test_every_icann_trial_starts_from_home_with_the_object_in_one_place():
                        blur=False, noise=False, positioning_error=0.0)
     task = Icann2DTask()
     task.reset(plant.devices.describe(0.04), np.random.default_rng(0), plant)
-    home, place = plant.trajectory.q.copy(), plant.object.copy()
+    home = plant.trajectory.q.copy()
     assert plant.tool_pose()[2, 3] == pytest.approx(0.35, abs=1e-6)  # home is at altitude
+    task.direct(0.0)
+    place = plant.object.copy()
     for trial in (1, 2, 3):
         plant.place_robot(home + np.array([0.1 * trial, 0.0, -0.05]))  # wherever it went
         plant.place_object(*plant.tool_pose()[:2, 3])  # ... it ended above the object
         plant.step(0.04)
         joints = JointState(t=plant.time, q=plant.trajectory.q[[0, 2]], dq=np.zeros(2))
-        task.update(Observation(t=plant.time, joints=joints, frame=plant.frame()),
-                    Reference(t=plant.time), Command(), {})
-        assert task.signals()["trial"] == trial
+        task.judge(Observation(t=plant.time, joints=joints, frame=plant.frame()),
+                   Reference(t=plant.time), Command(), {})
+        task.direct(plant.time)  # the next trial is set up before the next tick is sensed
+        assert task.diagnostics()["trial"] == trial
         np.testing.assert_allclose(plant.trajectory.q, home, atol=1e-12)
         np.testing.assert_allclose(plant.object, place, atol=1e-12)
     plant.close()

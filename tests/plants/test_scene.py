@@ -7,10 +7,10 @@ import pytest
 
 from handeye_controllers.tracking.calibration import CalibrationTable, grid_nodes
 from handeye_controllers.tracking.planner import BoundedPlanner
-from handeye_controllers.vision import find_blob
 from handeye_hal.recording import load_log
 from handeye_hal.runner import run_scenario
 from handeye_hal.scenario import load_scenario
+from handeye_perception.moments import find_blob
 from handeye_plants.scene import TrainScenePlant, world_to_pixel
 from handeye_plants.scene.plant import HEIGHT, WIDTH
 from handeye_plants.scene.track import Track
@@ -137,14 +137,15 @@ def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
     assert m["load_success_rate"] > 0.9 and m["load_success_rate_at_0.6"] > 0.85
     assert {f"load_success_rate_at_{v}" for v in (0.2, 0.4, 0.5)} <= m.keys()
     strict = load_scenario(SCENARIOS / "waggon-loading.toml",
-                           ["controller.match_tolerance_mm=0.1"])
+                           ["controller.loading.match_tolerance_mm=0.1"])
     m = run_scenario(strict, tmp_path / "strict", progress=False).metrics
     assert "drops" not in m  # never matched closely enough: the magnet keeps its object
 
 
 def test_the_reaction_time_is_learned_in_passes_after_the_detector(tmp_path):
     scenario = load_scenario(SCENARIOS / "train-learn-rt.toml", [
-        "duration=420.0", "controller.rt_rounds=5", "controller.rt_repeats=2"])
+        "duration=420.0", "controller.reaction_time_learning.rounds=5",
+        "controller.reaction_time_learning.repeats=2"])
     result = run_scenario(scenario, tmp_path / "rt", progress=False)
     m = result.metrics
     assert 0.15 < m["reaction_time_s"] < 0.35  # from 0.1 s
@@ -152,17 +153,22 @@ def test_the_reaction_time_is_learned_in_passes_after_the_detector(tmp_path):
     scored = log["ctrl.rt_pass"] > 0
     new_frame = np.r_[True, np.diff(log["frame.sequence"]) != 0]
     assert np.sum(scored & new_frame) == 5 * 2 * 2 * 30  # rounds × 2 RTs × repeats × images
-    train = np.column_stack([log["truth.train.0"], log["truth.train.1"]])[scored]
+    train = log["truth.train"][scored]
     assert np.all(np.abs(train[:, 1] - 0.3) < 1e-9)  # every scored image on the straight
     assert train[:, 0].min() > 0.8  # and after the detector at x1 = 0.9 m
 
 
 def test_lambda_is_chosen_by_reaching_trials(tmp_path):
-    scenario = load_scenario(SCENARIOS / "learn-reaction-time.toml", [
-        "duration=230.0", "controller.learn_reaction_time=false",
-        "controller.reaction_time_ms=230", "controller.velocity_scales=[0.75, 1.0]",
-        "controller.lambda_trials=3", "controller.velocity_scale=0.75",
-        "controller.grasp_tolerance_mm=20"])
+    text = (SCENARIOS / "learn-reaction-time.toml").read_text()
+    start = text.index("[controller.reaction_time_learning]")
+    text = text[:start] + text[text.index("[controller.lambda_search]"):]  # a fixed RT
+    path = tmp_path / "lambda.toml"
+    path.write_text(text)
+    scenario = load_scenario(path, [
+        "duration=230.0", "controller.pursuit.reaction_time_ms=230",
+        "controller.lambda_search.scales=[0.75, 1.0]", "controller.lambda_search.trials=3",
+        "controller.pursuit.velocity_scale=0.75",
+        "controller.lambda_search.grasp_tolerance_mm=20"])
     m = run_scenario(scenario, tmp_path / "lambda", progress=False).metrics
     # at λ = 0.75 the hand's top speed (0.6 m/s) only equals the train's: it never catches up
     assert m["misses_lambda_0.75"] == 3 and m["misses_lambda_1"] < 3
@@ -172,8 +178,10 @@ def test_lambda_is_chosen_by_reaching_trials(tmp_path):
 
 def test_the_reaction_time_is_learned_for_each_lambda(tmp_path):
     scenario = load_scenario(SCENARIOS / "learn-reaction-time.toml", [
-        "duration=540.0", "controller.velocity_scales=[1.0, 1.5]", "controller.rt_rounds=3",
-        "controller.rt_repeats=2", "controller.lambda_trials=2", "controller.rt_shrink=1.0"])
+        "duration=540.0", "controller.lambda_search.scales=[1.0, 1.5]",
+        "controller.reaction_time_learning.rounds=3",
+        "controller.reaction_time_learning.repeats=2", "controller.lambda_search.trials=2",
+        "controller.reaction_time_learning.shrink=1.0"])
     m = run_scenario(scenario, tmp_path / "rt-lambda", progress=False).metrics
     assert 0.1 < m["rt_s_at_lambda_1"] < 0.35 and 0.0 <= m["rt_s_at_lambda_1.5"] < 0.35
     assert m["lambda_opt"] in (1.0, 1.5)
@@ -181,11 +189,13 @@ def test_the_reaction_time_is_learned_for_each_lambda(tmp_path):
 
 
 def test_loading_is_scored_per_train_speed():
+    from handeye_hal.runlog import RunLog
+    from handeye_hal.signals import Signal
     from handeye_plants.scene.task import _loading_by_speed
 
-    log = {"truth.top_speed": np.array([0.2, 0.2, 0.2, 0.6, 0.6, 0.6]),
-           "truth.drops": np.array([0, 1, 2, 2, 3, 5.0]),
-           "truth.drops_in": np.array([0, 1, 1, 1, 2, 4.0])}
+    log = RunLog([Signal(f"truth.{n}", "1", n) for n in ("top_speed", "drops", "drops_in")],
+                 np.column_stack([[0.2, 0.2, 0.2, 0.6, 0.6, 0.6], [0, 1, 2, 2, 3, 5.0],
+                                  [0, 1, 1, 1, 2, 4.0]]))
     out = _loading_by_speed(log)
     assert out["load_success_rate_at_0.2"] == 0.5 and out["drops_at_speed_0.2"] == 2
     assert out["load_success_rate_at_0.6"] == 1.0 and out["drops_at_speed_0.6"] == 3
@@ -200,13 +210,12 @@ def test_a_hidden_train_is_found_again_by_the_whole_frame_search(tmp_path):
     path.write_text(text)
     result = run_scenario(load_scenario(path), tmp_path / "run", progress=False)
     log = load_log(result.directory)
-    t, visible = log["t"], log["ctrl.visible"]
+    t, visible = log["t"], log["features.target.visible"]
     assert np.all(visible[(t > 130.1) & (t < 131.4)] == 0)  # lost while hidden
     assert np.all(visible[(t > 131.7)] == 1)  # found at once, 0.9 m from where it vanished
-    assert np.all(log["ctrl.phase"][t > 125.0] == 2)  # tracking well before the gap
+    assert np.all(log.is_level("ctrl.phase", "track")[t > 125.0])  # tracking before the gap
     late = t > 133.0
-    error = np.hypot(log["ctrl.singer_est_x"] - np.interp(log["ctrl.frame_t"], t,
-                                                           log["truth.train.0"]),
-                     log["ctrl.singer_est_y"] - np.interp(log["ctrl.frame_t"], t,
-                                                           log["truth.train.1"]))
+    train = log["truth.train"]
+    seen = np.column_stack([np.interp(log["frame.t"], t, train[:, k]) for k in (0, 1)])
+    error = np.linalg.norm(log["ctrl.singer_est"] - seen, axis=1)
     assert np.max(error[late]) < 0.02  # and tracked again [m]

@@ -5,8 +5,9 @@ in the hand over the object: the goal ``ξd = Reference.target = (x_d, y_d, A_d)
 object's image position [px from the image centre] and area [px] seen from the grasping
 position (the lens's optical-centre offset puts it some 50 px off the image centre). The
 network sees the image error ``(x − x_d, y − y_d, A/A_d − 1)``. Whenever the arm stands
-still and a new frame has arrived, the blob is measured and the network's joint rotation
-is sent as an interruptible set-point.
+still and a new frame has arrived, the blob features of the perception stage (a ``blob``
+perceiver, label ``perceiver``) are read and the network's joint rotation is sent as an
+interruptible set-point.
 
 Learning samples come from the moves themselves by *input adjustment* (eq. 4.3): a move
 Δθ took the observation ξ[i] to ξ[i+1]; had the object been at
@@ -27,10 +28,12 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from types import MappingProxyType
 from typing import Literal
 
 import numpy as np
 
+from handeye_controllers.camera_input import BLOB_FEATURES, FrameAfterRest, Seen
 from handeye_controllers.learning.learner import (
     BackgroundLearner,
     InlineLearner,
@@ -40,10 +43,10 @@ from handeye_controllers.learning.learner import (
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.storage import load_arrays, save_arrays
-from handeye_controllers.vision import Blob, FrameAfterRest, find_blob
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.errors import ConfigError
+from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
     CommandMode,
@@ -52,6 +55,7 @@ from handeye_hal.types import (
     Reference,
     RigDescription,
 )
+from handeye_hal.units import Radians
 
 __all__ = ["EyeInHandController", "rotate"]
 
@@ -108,9 +112,12 @@ class EyeInHandController(Controller, LearnedState):
         Samples over which exploration fades [1].
     max_step : float
         Largest joint rotation per move [rad].
+    perceiver : str
+        Label of the blob perceiver whose features the controller reads.
     """
 
     requires = frozenset({"robot", "camera"})
+    conformance = MappingProxyType({"perception": {"object": {"name": "blob"}}})
 
     def __init__(self, rig: RigDescription, *, hidden: int = 27,
                  granularity: tuple[int, ...] = (24,), null_samples: bool = True,
@@ -118,9 +125,11 @@ class EyeInHandController(Controller, LearnedState):
                  combine_moves: bool = True, max_age: int = 0,
                  evaluations_per_sample: int = 100,
                  learning: Literal["inline", "background"] = "inline",
-                 exploration: float = 0.06, exploration_samples: float = 400.0,
-                 max_step: float = 1.0) -> None:
+                 exploration: Radians = 0.06, exploration_samples: float = 400.0,
+                 max_step: Radians = 1.0, perceiver: str = "object") -> None:
         super().__init__(rig)
+        rig.require_features("eye-in-hand", perceiver, BLOB_FEATURES)
+        self.perceiver = perceiver
         if CommandMode.POSITION not in rig.command_modes:
             raise ConfigError("needs a robot that takes position set-points")
         if rig.n_joints < 3:
@@ -153,9 +162,10 @@ class EyeInHandController(Controller, LearnedState):
         self.exploration_samples = exploration_samples
         self.max_step = max_step
         self._learners: list[Learner] = []
-        self.reset(np.random.default_rng(0))
+        self._moves = 0
 
     def reset(self, rng: np.random.Generator) -> None:
+        """Forget the approach; the first reset also draws the initial weights."""
         self._rng = rng
         if not self._learners:
             weights = self.network.initial_weights(rng, scale=0.3)
@@ -176,13 +186,12 @@ class EyeInHandController(Controller, LearnedState):
                 self._seed_null_samples()
         self._pending: FloatArray | None = None  # the last move's set-point
         # (θ, ξ) at each rest of the current approach, joined by the controller's own moves
-        self._chain: list[tuple[FloatArray, Blob]] = []
+        self._chain: list[tuple[FloatArray, Seen]] = []
         self._frames = FrameAfterRest()
         self._moves = 0
-        self._last_blob = Blob(visible=False)
 
     @staticmethod
-    def _error(blob: Blob, goal: FloatArray) -> FloatArray:
+    def _error(blob: Seen, goal: FloatArray) -> FloatArray:
         """Image error (3,): x, y [px] and area [1] against the goal ξd."""
         return np.array([blob.x - goal[0], blob.y - goal[1], blob.area / goal[2] - 1.0])
 
@@ -190,7 +199,7 @@ class EyeInHandController(Controller, LearnedState):
         return np.array([error[0] / self.half_size[0], error[1] / self.half_size[1],
                          error[2], theta[1], theta[2]])
 
-    def _reached(self, blob: Blob, goal: FloatArray, factor: float = 1.0) -> bool:
+    def _reached(self, blob: Seen, goal: FloatArray, factor: float = 1.0) -> bool:
         if not blob.visible:
             return False
         error = self._error(blob, goal)
@@ -206,8 +215,7 @@ class EyeInHandController(Controller, LearnedState):
         if not self._frames.take(joints, frame):  # act on frames exposed at rest only
             return Command()
         theta = joints.q
-        blob = find_blob(frame)
-        self._last_blob = blob
+        blob = Seen.of(observation.features[self.perceiver])
         # Ended where it was sent (within the robot's positioning error)? Otherwise the arm
         # was moved by something else (a new start) and the moves before teach nothing.
         continued = self._pending is not None and bool(
@@ -244,8 +252,8 @@ class EyeInHandController(Controller, LearnedState):
         self._moves += 1
         return Command(joints=JointCommand(CommandMode.POSITION, target))
 
-    def _learn(self, theta_before: FloatArray, before: Blob, theta_after: FloatArray,
-               after: Blob, goal: FloatArray) -> None:
+    def _learn(self, theta_before: FloatArray, before: Seen, theta_after: FloatArray,
+               after: Seen, goal: FloatArray) -> None:
         """Input adjustment (4.3): the move's sample of the ideal controller."""
         moved = theta_after - theta_before
         remaining = self._error(after, goal)
@@ -274,11 +282,12 @@ class EyeInHandController(Controller, LearnedState):
             learner.add(x, y, quality)
         self._recent.add(x, y)
 
+    def signals(self) -> tuple[Signal, ...]:
+        return (Signal("moves", "1", "moves sent so far"),
+                Signal("samples", "1", "samples in the first learner's bins"))
+
     def diagnostics(self) -> dict[str, float]:
-        memory = self._learners[0].memory
-        return {"moves": float(self._moves), "samples": float(len(memory)),
-                "blob_x": self._last_blob.x, "blob_y": self._last_blob.y,
-                "blob_area": self._last_blob.area}
+        return {"moves": float(self._moves), "samples": float(len(self._learners[0].memory))}
 
     # -- learned state ----------------------------------------------------------------------
     def save_learned(self, directory: Path) -> None:

@@ -12,16 +12,19 @@ start the memory.
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import numpy as np
 
+from handeye_controllers.camera_input import BLOB_FEATURES, Seen
 from handeye_controllers.eye_in_hand import rotate
 from handeye_controllers.learning.learner import InlineLearner
 from handeye_controllers.learning.memory import FifoMemory
 from handeye_controllers.learning.network import Network
-from handeye_controllers.vision import Blob, find_blob
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
 from handeye_hal.errors import ConfigError
+from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
     CommandMode,
@@ -30,6 +33,7 @@ from handeye_hal.types import (
     Reference,
     RigDescription,
 )
+from handeye_hal.units import Radians, Seconds
 
 __all__ = ["EyeInHand2DController"]
 
@@ -57,16 +61,20 @@ class EyeInHand2DController(Controller):
     cycle_time : float
         Shortest time between cycles [s]: the paper's cycle lasted one learning iteration
         and a part of a move (moves took up to 0.5 s), not one video frame.
+    perceiver : str
+        Label of the blob perceiver whose features the controller reads.
     """
 
     requires = frozenset({"robot", "camera"})
-    conformance_joints = 2
+    conformance = MappingProxyType({"joints": 2, "perception": {"object": {"name": "blob"}}})
 
     def __init__(self, rig: RigDescription, *, hidden: int = 10, memory: int = 100,
-                 seed_step: float = 0.05, evaluations_per_cycle: int = 40,
+                 seed_step: Radians = 0.05, evaluations_per_cycle: int = 40,
                  camera_unit: float = 32.0, tolerance: float = 0.5,
-                 cycle_time: float = 0.4) -> None:
+                 cycle_time: Seconds = 0.4, perceiver: str = "object") -> None:
         super().__init__(rig)
+        rig.require_features("eye-in-hand-2d", perceiver, BLOB_FEATURES)
+        self.perceiver = perceiver
         if rig.n_joints != 2 or CommandMode.POSITION not in rig.command_modes:
             raise ConfigError("needs a robot with two position-controlled joints (θ1, θ3), "
                               "e.g. plant 'oscar' with altitude set")
@@ -83,9 +91,10 @@ class EyeInHand2DController(Controller):
         self.reach_px = tolerance * camera_unit
         self.cycle_time = cycle_time
         self._learner: InlineLearner | None = None
-        self.reset(np.random.default_rng(0))
+        self._moves = 0
 
     def reset(self, rng: np.random.Generator) -> None:
+        """Forget the trial; the first reset also draws the initial weights."""
         if self._learner is None:
             self._learner = InlineLearner(self.network, FifoMemory(3, 2, self.memory_size),
                                           self.network.initial_weights(rng, 0.3),
@@ -93,13 +102,12 @@ class EyeInHand2DController(Controller):
                                           min_samples=2)
         s = self.seed_step
         self._seeds = [np.array(m) for m in ((s, 0.0), (-s, 0.0), (0.0, s), (0.0, -s))]
-        self._previous: tuple[FloatArray, Blob] | None = None
+        self._previous: tuple[FloatArray, Seen] | None = None
         self._sequence = -1
         self._last_cycle = -np.inf
         self._moves = 0
-        self._blob = Blob(visible=False)
 
-    def _inputs(self, blob: Blob, theta: FloatArray) -> FloatArray:
+    def _inputs(self, blob: Seen, theta: FloatArray) -> FloatArray:
         return np.array([blob.x / self.half[0], blob.y / self.half[1], theta[1]])
 
     def step(self, observation: Observation, reference: Reference) -> Command:
@@ -111,8 +119,7 @@ class EyeInHand2DController(Controller):
         self._sequence = frame.sequence
         self._last_cycle = frame.t
         theta = observation.joints.q
-        blob = find_blob(frame)
-        self._blob = blob
+        blob = Seen.of(observation.features[self.perceiver])
         if not blob.visible:
             self._previous = None
             return Command()
@@ -121,7 +128,7 @@ class EyeInHand2DController(Controller):
             moved = theta - before
             if np.any(moved != 0):
                 offset = rotate(np.array([blob.x, blob.y]), -moved[0])
-                adjusted = Blob(True, seen.x - offset[0], seen.y - offset[1], seen.area, True)
+                adjusted = Seen(True, seen.x - offset[0], seen.y - offset[1], seen.area)
                 self._learner.add(self._inputs(adjusted, before), moved / STEP_SCALE)
         self._previous = (theta.copy(), blob)
         if abs(blob.x) < self.reach_px and abs(blob.y) < self.reach_px:
@@ -137,5 +144,8 @@ class EyeInHand2DController(Controller):
         target = np.clip(theta + np.clip(delta, -0.3, 0.3), limits.lower, limits.upper)
         return Command(joints=JointCommand(CommandMode.POSITION, target))
 
+    def signals(self) -> tuple[Signal, ...]:
+        return (Signal("moves", "1", "set-points sent so far"),)
+
     def diagnostics(self) -> dict[str, float]:
-        return {"moves": float(self._moves), "blob_x": self._blob.x, "blob_y": self._blob.y}
+        return {"moves": float(self._moves)}

@@ -49,7 +49,9 @@ from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.errors import ConfigError
+from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
+from handeye_hal.units import Pascals, RadiansPerSecond, RadiansPerSecond2, Seconds
 
 __all__ = ["LocalNetworkController"]
 
@@ -122,20 +124,20 @@ class LocalNetworkController(Controller, LearnedState):
         rig: RigDescription,
         *,
         hidden: int = 15,
-        total_pressure: float = 4.4e5,
+        total_pressure: Pascals = 4.4e5,
         method: str = "cg",
         learning: Literal["inline", "background"] = "inline",
         evaluations_per_round: int = 40,
         granularity: tuple[int, ...] = (6,),
         replace: Literal["newer", "better"] = "newer",
         memory_span: tuple[int, ...] = (),
-        velocity_scale: float = 1.0,
-        acceleration_scale: float = 5.0,
+        velocity_scale: RadiansPerSecond = 1.0,
+        acceleration_scale: RadiansPerSecond2 = 5.0,
         derivative_window: int = 9,
         sample_half_window: int = 3,
         weight_decay: float = 1e-4,
         exploration: float = 0.1,
-        exploration_time: float = 60.0,
+        exploration_time: Seconds = 60.0,
         tracking_rate: float = 4.0,
     ) -> None:
         super().__init__(rig)
@@ -180,7 +182,6 @@ class LocalNetworkController(Controller, LearnedState):
         assert rig.joint_limits is not None
         self._range = np.maximum(np.abs(rig.joint_limits.lower), np.abs(rig.joint_limits.upper))
         self._joints: list[_Joint] = []
-        self.reset(np.random.default_rng(0))
 
     # -- scaling ------------------------------------------------------------------------
     def _state(self, j: int, p1: float, theta: float, rate: float, acc: float) -> FloatArray:
@@ -192,7 +193,8 @@ class LocalNetworkController(Controller, LearnedState):
 
     # -- the Controller interface ---------------------------------------------------------
     def reset(self, rng: np.random.Generator) -> None:
-        """Start an episode; learned weights and samples are kept."""
+        """Start an episode; learned weights and samples are kept (the first reset draws
+        the initial weights from ``rng``)."""
         self._rng = rng
         self._t0: float | None = None
         if not self._joints:
@@ -283,6 +285,13 @@ class LocalNetworkController(Controller, LearnedState):
         fade = max(0.0, 1.0 - (t - self._t0) / self.exploration_time) \
             if self.exploration_time > 0 else 0.0
         return float(2 * self.exploration * fade * self._rng.standard_normal()) if fade else 0.0
+
+    def signals(self) -> tuple[Signal, ...]:
+        return (Signal("samples", "1", "samples in the driving learner's bins (joint 1)"),
+                Signal("train_error", "1", "mean squared training error of that learner "
+                       "(scaled output)"),
+                Signal("rate_estimate", "rad/s", "estimated velocity of joint 1"),
+                Signal("learner", "1", "index of the learner driving joint 1"))
 
     def diagnostics(self) -> dict[str, float]:
         return dict(self._diagnostics)

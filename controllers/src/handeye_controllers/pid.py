@@ -19,7 +19,9 @@ import numpy as np
 from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.controller import Controller
 from handeye_hal.errors import ConfigError
+from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
+from handeye_hal.units import Pascals, RadiansPerSecond, Seconds
 
 __all__ = ["PIDPressureController"]
 
@@ -54,10 +56,10 @@ class PIDPressureController(Controller):
         kp: float = 1.0e6,
         ki: float = 1.5e6,
         kd: float = 4.0e4,
-        total_pressure: float = 4.4e5,
-        integral_velocity: float = 0.2,
-        integral_limit: float = 2.0e5,
-        derivative_filter: float = 0.04,
+        total_pressure: Pascals = 4.4e5,
+        integral_velocity: RadiansPerSecond = 0.2,
+        integral_limit: Pascals = 2.0e5,
+        derivative_filter: Seconds = 0.04,
     ) -> None:
         super().__init__(rig)
         self.pairs = PressurePairs.for_rig(rig, total_pressure)
@@ -76,9 +78,13 @@ class PIDPressureController(Controller):
         self.derivative_filter = derivative_filter
         # p1 = (total + u)/2 stays within the pair's range: |u| <= high − low
         self._u_max = self.pairs.high - self.pairs.low
-        self.reset(np.random.default_rng(0))
+        self._start()
 
     def reset(self, rng: np.random.Generator) -> None:
+        """Forget the integral and the velocity estimate (the PID draws no random numbers)."""
+        self._start()
+
+    def _start(self) -> None:
         n = self.rig.n_joints
         self._integral = np.zeros(n)
         self._velocity = np.zeros(n)
@@ -112,6 +118,11 @@ class PIDPressureController(Controller):
         self._error = error
 
         return Command(pressures=self.pairs.split(0.5 * (self.total + u)))
+
+    def signals(self) -> tuple[Signal, ...]:
+        return (Signal("max_abs_error", "rad", "largest |θd − θ| over the joints"),
+                Signal("integral_max", "Pa", "largest |integral term| over the joints"),
+                Signal("saturated_share", "1", "share of joints whose output saturates"))
 
     def diagnostics(self) -> dict[str, float]:
         return {"max_abs_error": float(np.max(np.abs(self._error))),

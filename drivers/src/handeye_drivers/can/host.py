@@ -41,6 +41,7 @@ from handeye_hal.errors import (
 )
 from handeye_hal.plant import DeviceSet, Steppable
 from handeye_hal.types import JointLimits, JointState, PressureState, ValveState, ValveStatus
+from handeye_hal.units import Radians, Seconds
 
 __all__ = ["CanEncoderDriver", "CanLink", "CanValveDriver"]
 
@@ -364,10 +365,10 @@ class CanValveDriver(Driver, Steppable):
 
     def __init__(self, *, interface: str = "virtual", channel: str = "handeye",
                  node_ids: tuple[int, ...] = (1,), joint_names: tuple[str, ...] = (),
-                 bitrate: int = 1_000_000, lockstep: bool = True, period: float = 0.02,
+                 bitrate: int = 1_000_000, lockstep: bool = True, period: Seconds = 0.02,
                  watchdog_periods: int = 10, safe_state: Literal["hold", "vent"] = "hold",
-                 heartbeat_time: float = 0.1, master_timeout: float = 0.5,
-                 timeout: float = 2.0, receive_own_messages: bool = False) -> None:
+                 heartbeat_time: Seconds = 0.1, master_timeout: Seconds = 0.5,
+                 timeout: Seconds = 2.0, receive_own_messages: bool = False) -> None:
         if not node_ids or len(set(node_ids)) != len(node_ids):
             raise ConfigError(f"expected distinct node IDs, got {list(node_ids)}",
                               path="node_ids")
@@ -439,7 +440,8 @@ class CanEncoderDriver(Driver):
 
     def __init__(self, *, interface: str = "virtual", channel: str = "handeye",
                  node_ids: tuple[int, ...] = (1,), joint_names: tuple[str, ...] = (),
-                 half_range: float = 0.8727, bitrate: int = 1_000_000, timeout: float = 2.0,
+                 half_range: Radians = 0.8727, bitrate: int = 1_000_000,
+                 timeout: Seconds = 2.0,
                  receive_own_messages: bool = False) -> None:
         self.link = CanLink.shared(interface=interface, channel=channel, node_ids=node_ids,
                                    bitrate=bitrate, timeout=timeout,

@@ -11,13 +11,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from types import MappingProxyType
 
 import numpy as np
 
 from handeye_hal.arrays import FloatArray, as_vector
 from handeye_hal.devices import Camera, Robot
 from handeye_hal.errors import ConfigError
-from handeye_hal.plant import DeviceSet, Plant
+from handeye_hal.plant import Adjustable, DeviceSet, Plant
+from handeye_hal.signals import Signal
 from handeye_hal.types import (
     CameraIntrinsics,
     CommandMode,
@@ -26,6 +28,7 @@ from handeye_hal.types import (
     JointLimits,
     JointState,
 )
+from handeye_hal.units import Meters, Radians, RadiansPerSecond, Seconds
 from handeye_plants.oscar import camera as lens
 from handeye_plants.oscar.kinematics import forward_kinematics, tool_pose
 from handeye_plants.oscar.trajectory import InterruptClock, TrajectoryGenerator
@@ -120,12 +123,17 @@ class OscarPlant(Plant):
         θ3 only, and θ2 keeps the hand at this height.
     """
 
-    adjustable = frozenset({"camera_rotation", "object_radius"})
+    adjustable = MappingProxyType({
+        "camera_rotation": Adjustable("rad", "the camera's turn in the hand", -math.pi,
+                                      math.pi),
+        "object_radius": Adjustable("m", "radius of the white disc", 0.002, 0.2),
+    })
 
-    def __init__(self, *, max_velocity: float = 1.0, accel_time: float = 0.2,
-                 positioning_error: float = math.radians(0.25), object_radius: float = 0.025,
-                 tilt: bool = True, offset: bool = True, distortion: bool = True,
-                 blur: bool = True, noise: bool = True, altitude: float = 0.0) -> None:
+    def __init__(self, *, max_velocity: RadiansPerSecond = 1.0, accel_time: Seconds = 0.2,
+                 positioning_error: Radians = math.radians(0.25),
+                 object_radius: Meters = 0.025, tilt: bool = True, offset: bool = True,
+                 distortion: bool = True, blur: bool = True, noise: bool = True,
+                 altitude: Meters = 0.0) -> None:
         for key, value in (("max_velocity", max_velocity), ("accel_time", accel_time),
                            ("object_radius", object_radius)):
             if not value > 0:
@@ -155,8 +163,15 @@ class OscarPlant(Plant):
     def devices(self) -> DeviceSet:
         return self._devices
 
+    @property
+    def stochastic(self) -> bool:
+        return bool(self.effects.noise or self.positioning_error > 0)
+
     def reset(self, seed: int | None = None) -> None:
         self._rng = np.random.default_rng(seed)
+        # each frame's noise comes from its own stream (this seed, the frame's number), so a
+        # frame is the same however often it is rendered, also after set_state
+        self._frame_seed = int(self._rng.integers(2**52))
         home = HOME.copy()
         if self.altitude:  # the hand starts at the height it keeps
             home[1] = self.shoulder_for(home[2])
@@ -179,7 +194,8 @@ class OscarPlant(Plant):
                 "error": np.r_[self._error, self._error5], "object": self.object.copy(),
                 "scene": np.array([self.object_radius, self.camera_rotation]),
                 "time": self._clock.get_state(),
-                "rng": rng_words(self._rng)}
+                "rng": rng_words(self._rng),
+                "frame_seed": np.array([float(self._frame_seed)])}
 
     def set_state(self, state: Mapping[str, FloatArray]) -> None:
         self.trajectory.set_state(state)
@@ -188,21 +204,25 @@ class OscarPlant(Plant):
         self.object_radius, self.camera_rotation = (float(x) for x in state["scene"])
         self._clock.set_state(state["time"])
         self._rng = rng_from_words(state["rng"])
+        self._frame_seed = int(state["frame_seed"][0])
         self._frame = None
+
+    def signals(self) -> tuple[Signal, ...]:
+        xyz = ("x", "y", "z")
+        return (Signal("q", "rad", "actual angles of joints 1-3", (3,), ("j1", "j2", "j3")),
+                Signal("tool_position", "m", "the hand's position (joint 5's error "
+                       "included)", (3,), xyz),
+                Signal("object_position", "m", "the disc's centre on the table", (3,), xyz))
 
     def truth(self) -> dict[str, FloatArray]:
         return {"q": self.trajectory.q.copy(), "tool_position": self.tool_pose()[:3, 3],
                 "object_position": np.r_[self.object, 0.0]}
 
-    def adjust(self, name: str, value: float) -> None:
+    def _adjust(self, name: str, value: float) -> None:
         if name == "camera_rotation":
-            self.camera_rotation = float(value)
-        elif name == "object_radius":
-            if not value > 0:
-                raise ConfigError(f"object_radius must be > 0 m, got {value}")
-            self.object_radius = float(value)
+            self.camera_rotation = value
         else:
-            super().adjust(name, value)
+            self.object_radius = value
         self._frame = None
 
     # -- what tasks and devices use ---------------------------------------------------------
@@ -266,6 +286,10 @@ class OscarPlant(Plant):
         sequence = math.floor(self.time / FRAME_PERIOD + 1e-9)
         if self._frame is None or self._frame.sequence != sequence:
             image = lens.render(self.camera_pose(), self.object, self.object_radius,
-                                self.effects, self._rng)
+                                self.effects, self._frame_noise(sequence))
             self._frame = Frame(t=sequence * FRAME_PERIOD, image=image, sequence=sequence)
         return self._frame
+
+    def _frame_noise(self, sequence: int) -> np.random.Generator:
+        """The noise stream of frame ``sequence``."""
+        return np.random.default_rng((self._frame_seed, sequence))

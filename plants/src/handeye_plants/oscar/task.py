@@ -9,9 +9,15 @@ goal the controller stopped early counts its last error for the remaining steps.
 
 The goal handed to the controller is ``Reference.target = ξd = (x_d, y_d, A_d)``: where
 [px from the image centre] and how large [px] the object appears from the grasp position,
-measured by rendering the scene from there (so the lens effects are included: the
-optical-centre offset puts the object about (46, −32) px off the image centre), at reset
-and again after the camera turns in the hand (the goal image is shown again).
+measured with the controller's own perceiver (label ``perceiver``) on the scene rendered
+from there (so the lens effects are included: the optical-centre offset puts the object
+about (46, −32) px off the image centre), at the start and again after the camera turns
+in the hand (the goal image is shown again).
+
+The task places objects and starts in ``direct`` (before each tick is sensed), judges the
+moves in ``judge`` and publishes what it saw: ``task.error`` (the hand's offset from the
+grasp position when a move ended), ``task.goal``, ``task.goal_done``; the metrics are
+computed from those alone.
 """
 
 from __future__ import annotations
@@ -19,17 +25,23 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
+from typing import Annotated, Any
 
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
+from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
-from handeye_hal.plotting import time_plot, xy_plot
+from handeye_hal.runlog import RunLog
+from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference, RigDescription
+from handeye_hal.units import Meters, Radians, Seconds, Unit
 from handeye_plants.oscar.kinematics import inverse_kinematics
 from handeye_plants.oscar.plant import OscarPlant
+from handeye_plants.oscar.scoring import positioning_metrics, positioning_plots
 
 __all__ = ["PositioningTask"]
 
@@ -70,17 +82,23 @@ class PositioningTask(Task):
         [rad]
     label : str
         Suffix of the recovery metric (e.g. "fine" or "coarse").
+    perceiver : str
+        Label of the perceiver that measures the goal image (the controller's).
     """
 
     requires = frozenset({"robot", "camera"})
     plant = "oscar"
+    conformance = MappingProxyType({"perception": {"object": {"name": "blob"}},
+                                    "parameters": {"goals": 3, "timeout": 0.5},
+                                    "period": 0.04})
 
-    def __init__(self, *, goals: int = 800, steps: int = 3, grasp_height: float = 0.30,
-                 reach: tuple[float, float] = (0.65, 0.9), sweep: float = 0.6,
-                 start_offset: float = 0.08, start_heights: tuple[float, float] = (0.35, 0.5),
-                 timeout: float = 10.0, settle: float = 0.1, last: int = 100,
-                 rotate_after: int = 0,
-                 rotation: float = math.radians(45.0), label: str = "run") -> None:
+    def __init__(self, *, goals: int = 800, steps: int = 3, grasp_height: Meters = 0.30,
+                 reach: Annotated[tuple[float, float], Unit("m")] = (0.65, 0.9),
+                 sweep: Radians = 0.6, start_offset: Meters = 0.08,
+                 start_heights: Annotated[tuple[float, float], Unit("m")] = (0.35, 0.5),
+                 timeout: Seconds = 10.0, settle: Seconds = 0.1, last: int = 100,
+                 rotate_after: int = 0, rotation: Radians = math.radians(45.0),
+                 label: str = "run", perceiver: str = "object") -> None:
         if goals < 1 or steps < 1 or last < 1:
             raise ConfigError("goals, steps and last must be >= 1")
         if not 0 < reach[0] < reach[1]:
@@ -94,39 +112,53 @@ class PositioningTask(Task):
         if rotate_after < 0 or (rotate_after and rotate_after >= goals):
             raise ConfigError(f"must be in [0, goals), got {rotate_after}", path="rotate_after")
         self.rotate_after, self.rotation, self.label = rotate_after, rotation, label
+        self.perceiver = perceiver
 
-    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
-        super().reset(rig, rng, plant)
+    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None,
+              perception: Perception | None = None) -> None:
+        super().reset(rig, rng, plant, perception)
         if not isinstance(plant, OscarPlant):
             raise ConfigError("oscar-positioning places objects in an OSCAR scene; use "
                               "plant 'oscar'")
+        if self.perceiver not in self.perception.labels:
+            raise ConfigError(f"measures the goal image with the perceiver {self.perceiver!r}"
+                              f", which the scenario lacks; add [perception.{self.perceiver}] "
+                              "with name = 'blob'", path="perceiver")
         self._plant = plant
         self._rng = rng
-        self.goal = self._goal_features()
-        self.errors = np.full((self.goals, self.steps), np.nan)  # Euclidean [m]
-        self.lateral = np.full((self.goals, self.steps), np.nan)  # horizontal part [m]
+        self.goal = np.full(3, np.nan)  # ξd, measured in the first direct()
         self._goal = -1
-        self._next_goal(0.0)
+        self._due = True  # the next goal is to be placed (in direct)
+        self._step = 0
+        self._moving = False
+        self._error = np.full(3, np.nan)
+        self._goal_done = False
+        self._over = False
 
     def _goal_features(self) -> FloatArray:
         """ξd (3,): the object's centre [px, from the image centre] and area [px] seen from
-        the grasp position (thresholded like the controllers' vision, at grey level 128)."""
+        the grasp position, measured by the controller's perceiver."""
         plant = self._plant
         saved = plant.get_state()
         plant.place_object(0.8, 0.0)
         plant.place_robot(inverse_kinematics([0.8, 0.0, self.grasp_height]))
-        mask = plant.frame().image > 128
+        seen = self.perception.measure(self.perceiver, plant.frame())
         plant.set_state(saved)
-        rows, cols = np.nonzero(mask)
-        height, width = mask.shape
-        return np.array([cols.mean() - width / 2, rows.mean() - height / 2, float(rows.size)])
+        if not seen["visible"]:
+            raise ConfigError(f"the perceiver {self.perceiver!r} does not see the object from "
+                              "the grasp position; check its threshold", path="perceiver")
+        return np.array([*seen["centre"], float(seen["area"])])
 
-    def _next_goal(self, t: float) -> None:
-        self._goal += 1
-        if self._goal >= self.goals:
+    def direct(self, t: float) -> None:
+        """Place the next goal's object and start (and turn the camera when it is time)."""
+        if not self._due:
             return
+        self._due = False
+        self._goal += 1
         if self.rotate_after and self._goal == self.rotate_after:
             self._plant.adjust("camera_rotation", self.rotation)
+            self.goal = self._goal_features()
+        elif self._goal == 0:
             self.goal = self._goal_features()
         rng = self._rng
         rho = rng.uniform(*self.reach)
@@ -145,15 +177,15 @@ class PositioningTask(Task):
     def reference(self, t: float) -> Reference:
         return Reference(t=t, target=self.goal.copy())
 
-    def update(self, observation: Observation, reference: Reference, command: Command,
-               truth: Mapping[str, FloatArray]) -> None:
-        if self._goal >= self.goals or observation.joints is None:
+    def judge(self, observation: Observation, reference: Reference, command: Command,
+              truth: Mapping[str, FloatArray]) -> None:
+        self._error = np.full(3, np.nan)
+        self._goal_done = False
+        if self._over or observation.joints is None:
             return
         at_rest = not np.any(np.abs(observation.joints.dq) > 1e-9)
         if self._moving and at_rest and self._step < self.steps:  # a move has ended
-            offset = truth["tool_position"] - self._target
-            self.errors[self._goal, self._step] = float(np.linalg.norm(offset))
-            self.lateral[self._goal, self._step] = float(np.linalg.norm(offset[:2]))
+            self._error = truth["tool_position"] - self._target
             self._step += 1
         self._moving = (not at_rest) or command.joints is not None
         if self._step >= self.steps or observation.t - self._goal_start > self.timeout:
@@ -161,82 +193,30 @@ class PositioningTask(Task):
             if self._done_at is None:
                 self._done_at = observation.t
             if observation.t - self._done_at >= self.settle - 1e-9:
-                self._hold_last_error()
-                self._next_goal(observation.t)
-
-    def _hold_last_error(self) -> None:
-        """A goal the controller left after fewer than ``steps`` moves (it judged it
-        reached) keeps its hand where the last move ended: that is its error after the
-        remaining steps too, so the later steps' means are not over the hard goals only."""
-        for table in (self.errors, self.lateral):
-            row = table[self._goal]
-            made = np.flatnonzero(np.isfinite(row))
-            if made.size:
-                row[made[-1] + 1:] = row[made[-1]]
+                self._goal_done = True
+                self._over = self._goal + 1 >= self.goals
+                self._due = not self._over
 
     @property
     def finished(self) -> bool:
-        return self._goal >= self.goals
+        return self._over
 
-    def signals(self) -> dict[str, float]:
-        return {"goal": float(self._goal), "step": float(self._step)}
+    def signals(self) -> tuple[Signal, ...]:
+        return (Signal("goal", "1", "index of the goal"),
+                Signal("step", "1", "moves judged for this goal so far"),
+                Signal("error", "m", "hand minus grasp position when a move ended (NaN at "
+                       "other ticks)", (3,), ("x", "y", "z")),
+                Signal("goal_done", "1", "1 at the tick the task left the goal"),
+                Signal("goal_image", "px", "ξd: the object's centre and area seen from the "
+                       "grasp position", (3,), ("x", "y", "area")))
 
-    def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
-        done = self.errors[: max(self._goal, 0)]
-        lateral = self.lateral[: len(done)]
-        out = {}
-        for k in range(self.steps):
-            out[f"error_step{k + 1}_m"] = _tail_mean(done[:, k], self.last)
-            out[f"error_step{k + 1}_lateral_m"] = _tail_mean(lateral[:, k], self.last)
-        out["goals_done"] = float(len(done))
-        out.update(goal_area_px=float(self.goal[2]), goal_x_px=float(self.goal[0]),
-                   goal_y_px=float(self.goal[1]))
-        if self.rotate_after:
-            # the turn changes the lateral part of the mapping; the height (from the area)
-            # does not care, and its larger scatter would hide the effect
-            out[f"goals_to_recover_{self.label}"] = self._recovery(lateral[:, 0])
-        return out
+    def diagnostics(self) -> dict[str, Any]:
+        return {"goal": float(self._goal), "step": float(self._step), "error": self._error,
+                "goal_done": float(self._goal_done), "goal_image": self.goal}
 
-    def _recovery(self, first: FloatArray) -> float:
-        """Goals after the camera turned until the one-move error is back (see above)."""
-        k = self.rotate_after
-        before = first[max(0, k - 50):k]
-        if before.size == 0 or len(first) <= k:
-            return math.nan
-        threshold = 1.5 * float(np.nanmean(before))
-        after = first[k:]
-        for i in range(len(after) - 9):
-            if np.nanmean(after[i:i + 10]) <= threshold:
-                return float(i)
-        return math.nan
+    def metrics(self, log: RunLog) -> dict[str, float]:
+        return positioning_metrics(log, steps=self.steps, last=self.last,
+                                   rotate_after=self.rotate_after, label=self.label)
 
-    def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
-        done = self.errors[: max(self._goal, 0)]
-        if len(done) < 2:
-            return []
-        goals = np.arange(len(done), dtype=float)
-        written = [time_plot(directory / "positioning_errors.png", goals,
-                             [("error [mm]", [(f"after step {k + 1}", 1e3 * done[:, k])
-                                              for k in range(self.steps)]),
-                              ("horizontal error [mm]", [
-                                  (f"after step {k + 1}", 1e3 * self.lateral[:len(done), k])
-                                  for k in range(self.steps)])],
-                             title="positioning error against goal number (cf. fig. 4.7)",
-                             xlabel="goal")]
-        if "ctrl.blob_x" in log:
-            last_goal = log["task.goal"] == log["task.goal"][-1] - 1
-            if np.any(last_goal):
-                written.append(xy_plot(directory / "camera_view.png",
-                                       [("object in the image", log["ctrl.blob_x"][last_goal],
-                                         log["ctrl.blob_y"][last_goal]),
-                                        ("goal ξd", self.goal[:1], self.goal[1:2])],
-                                       title="the object approaching its goal position "
-                                             "(cf. fig. 4.11)", xlabel="x [px]",
-                                       ylabel="y [px]", equal=True))
-        return written
-
-
-def _tail_mean(values: FloatArray, last: int) -> float:
-    """Mean of the finite values among the last ``last`` [m]; NaN when there are none."""
-    tail = values[-last:]
-    return float(np.nanmean(tail)) if np.any(np.isfinite(tail)) else math.nan
+    def plot(self, log: RunLog, directory: Path) -> list[Path]:
+        return positioning_plots(log, directory, steps=self.steps, perceiver=self.perceiver)

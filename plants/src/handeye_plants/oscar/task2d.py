@@ -12,21 +12,28 @@ Metrics (the paper's numbers in brackets): ``cycles_to_first_reach`` (15-20 cycl
 ``moves_second_trial`` (4 moves), ``cycles_to_reach_after_rotation`` (26 cycles),
 ``moves_after_rotation`` (3 moves). A cycle of the controller sends one set-point, so
 cycles and moves are both counted as set-points sent; ``frames_to_first_reach`` counts
-camera frames.
+camera frames. The task publishes ``task.trial``, ``task.moves``, ``task.frames`` and
+``task.reached`` (1 at the tick a trial ended reached); the metrics come from those.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Annotated, Any
 
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
+from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
+from handeye_hal.runlog import RunLog
+from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference, RigDescription
+from handeye_hal.units import Radians, Seconds, Unit
 from handeye_plants.oscar.plant import OscarPlant
 
 __all__ = ["Icann2DTask"]
@@ -52,32 +59,37 @@ class Icann2DTask(Task):
 
     requires = frozenset({"robot", "camera"})
     plant = "oscar"
-    plant_parameters = {"altitude": 0.35}  # noqa: RUF012 - read-only class data
+    plant_parameters = MappingProxyType({"altitude": 0.35})
+    conformance = MappingProxyType({"perception": {"object": {"name": "blob"}},
+                                    "parameters": {"timeout": 0.5}, "period": 0.04})
 
-    def __init__(self, *, offsets: tuple[float, ...] = (0.06, 0.04) * 4,
-                 rotation: float = math.radians(45.0), tolerance: float = 0.5,
-                 camera_unit: float = 32.0, timeout: float = 60.0) -> None:
+    def __init__(self, *, offsets: Annotated[tuple[float, ...], Unit("m")] = (0.06, 0.04) * 4,
+                 rotation: Radians = math.radians(45.0), tolerance: float = 0.5,
+                 camera_unit: float = 32.0, timeout: Seconds = 60.0) -> None:
         if len(offsets) != 8:
             raise ConfigError("expected four (dx, dy) pairs", path="offsets")
         self.offsets = np.array(offsets).reshape(4, 2)
         self.rotation, self.tolerance, self.unit = rotation, tolerance, camera_unit
         self.timeout = timeout
 
-    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None) -> None:
-        super().reset(rig, rng, plant)
+    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None,
+              perception: Perception | None = None) -> None:
+        super().reset(rig, rng, plant, perception)
         if not isinstance(plant, OscarPlant) or not plant.altitude:
             raise ConfigError("oscar-2d needs plant 'oscar' with altitude set (e.g. 0.35)")
         self._plant = plant
-        self.cycles = np.full(4, np.nan)
-        self.moves = np.full(4, np.nan)
         self._trial = -1
         self._home = plant.trajectory.q.copy()
-        self._next(0.0)
+        self._due = True
+        self._reached = False
+        self._over = False
 
-    def _next(self, t: float) -> None:
-        self._trial += 1
-        if self._trial >= 4:
+    def direct(self, t: float) -> None:
+        """Start the next trial: home pose, object beside the hand (camera turned for 3)."""
+        if not self._due:
             return
+        self._due = False
+        self._trial += 1
         if self._trial == 2:
             self._plant.adjust("camera_rotation", self.rotation)
         self._plant.place_robot(self._home)
@@ -88,9 +100,10 @@ class Icann2DTask(Task):
     def reference(self, t: float) -> Reference:
         return Reference(t=t)
 
-    def update(self, observation: Observation, reference: Reference, command: Command,
-               truth: Mapping[str, FloatArray]) -> None:
-        if self._trial >= 4 or observation.frame is None:
+    def judge(self, observation: Observation, reference: Reference, command: Command,
+              truth: Mapping[str, FloatArray]) -> None:
+        self._reached = False
+        if self.finished or observation.frame is None:
             return
         if observation.frame.sequence != self._sequence:
             self._sequence = observation.frame.sequence
@@ -99,23 +112,35 @@ class Icann2DTask(Task):
             self._moves += 1
         x, y = self._plant.object_in_image()
         resting = observation.joints is not None and not np.any(observation.joints.dq)
-        if max(abs(x), abs(y)) < self.tolerance * self.unit and resting:
-            self.cycles[self._trial] = self._frames
-            self.moves[self._trial] = self._moves
-            self._next(observation.t)
-        elif observation.t - self._start > self.timeout:
-            self._next(observation.t)
+        self._reached = max(abs(x), abs(y)) < self.tolerance * self.unit and resting
+        if self._reached or observation.t - self._start > self.timeout:
+            self._due = self._trial < 3
+            self._over = not self._due
 
     @property
     def finished(self) -> bool:
-        return self._trial >= 4
+        return self._over
 
-    def signals(self) -> dict[str, float]:
-        return {"trial": float(self._trial)}
+    def signals(self) -> tuple[Signal, ...]:
+        return (Signal("trial", "1", "index of the trial (0-3)"),
+                Signal("moves", "1", "set-points sent in this trial so far"),
+                Signal("frames", "1", "camera frames of this trial so far"),
+                Signal("reached", "1", "1 at the tick the trial ended with the goal reached"))
 
-    def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
-        return {"cycles_to_first_reach": float(self.moves[0]),
-                "moves_second_trial": float(self.moves[1]),
-                "cycles_to_reach_after_rotation": float(self.moves[2]),
-                "moves_after_rotation": float(self.moves[3]),
-                "frames_to_first_reach": float(self.cycles[0])}
+    def diagnostics(self) -> dict[str, Any]:
+        return {"trial": float(self._trial), "moves": float(self._moves),
+                "frames": float(self._frames), "reached": float(self._reached)}
+
+    def metrics(self, log: RunLog) -> dict[str, float]:
+        reached = log["task.reached"] > 0
+        trial = log["task.trial"]
+
+        def at_reach(name: str, k: int) -> float:
+            hit = reached & (trial == k)
+            return float(log[f"task.{name}"][hit][0]) if hit.any() else math.nan
+
+        return {"cycles_to_first_reach": at_reach("moves", 0),
+                "moves_second_trial": at_reach("moves", 1),
+                "cycles_to_reach_after_rotation": at_reach("moves", 2),
+                "moves_after_rotation": at_reach("moves", 3),
+                "frames_to_first_reach": at_reach("frames", 0)}

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from types import MappingProxyType
 
 import cv2
 import numpy as np
@@ -22,7 +23,8 @@ import pymunk
 from handeye_hal.arrays import FloatArray
 from handeye_hal.devices import Camera, Gripper, Robot
 from handeye_hal.errors import ConfigError
-from handeye_hal.plant import DeviceSet, Plant
+from handeye_hal.plant import Adjustable, DeviceSet, Plant
+from handeye_hal.signals import Signal
 from handeye_hal.types import (
     CameraIntrinsics,
     CommandMode,
@@ -31,6 +33,7 @@ from handeye_hal.types import (
     JointLimits,
     JointState,
 )
+from handeye_hal.units import MetersPerSecond, MetersPerSecond2, Seconds
 from handeye_plants.oscar.trajectory import INTERRUPT, InterruptClock, TrajectoryGenerator
 from handeye_plants.rng_state import rng_from_words, rng_words
 from handeye_plants.scene.track import Track
@@ -152,11 +155,16 @@ class TrainScenePlant(Plant):
         Show the waggon's (red) bulb.
     """
 
-    adjustable = frozenset({"speed", "lamp", "train_visible"})
+    adjustable = MappingProxyType({
+        "speed": Adjustable("m/s", "the train's top speed", 0.01, 3.0),
+        "lamp": Adjustable("1", "show the end effector's lamp (1) or not (0)", 0.0, 1.0),
+        "train_visible": Adjustable("1", "show the waggon's bulb (1) or not (0)", 0.0, 1.0),
+    })
 
-    def __init__(self, *, speed: float = 0.4, normal_acceleration: float = 1.4,
-                 frame_period: float = 0.08, measurement_noise: float = 0.3,
-                 max_speed: float = 1.5, accel_time: float = 0.3, lamp: bool = True,
+    def __init__(self, *, speed: MetersPerSecond = 0.4,
+                 normal_acceleration: MetersPerSecond2 = 1.4, frame_period: Seconds = 0.08,
+                 measurement_noise: float = 0.3, max_speed: MetersPerSecond = 1.5,
+                 accel_time: Seconds = 0.3, lamp: bool = True,
                  train_visible: bool = True) -> None:
         for key, value in (("speed", speed), ("normal_acceleration", normal_acceleration),
                            ("frame_period", frame_period), ("max_speed", max_speed),
@@ -184,8 +192,15 @@ class TrainScenePlant(Plant):
     def devices(self) -> DeviceSet:
         return self._devices
 
+    @property
+    def stochastic(self) -> bool:
+        return bool(self.noise > 0)
+
     def reset(self, seed: int | None = None) -> None:
         self._rng = np.random.default_rng(seed)
+        # each frame's noise comes from its own stream (this seed, the frame's number), so a
+        # frame is the same however often it is rendered, also after set_state
+        self._frame_seed = int(self._rng.integers(2**52))
         self.track = Track(self._initial["speed"], self._normal_acceleration)
         self.s = 0.0
         self.lamp = bool(self._initial["lamp"])
@@ -207,7 +222,8 @@ class TrainScenePlant(Plant):
         return {**self.arm.get_state(),
                 "train": np.array([self.s]), "time": self._clock.get_state(),
                 "flags": np.array([self.lamp, self.train_visible, self.holding], dtype=float),
-                "drops": np.array(self.drops, dtype=float), "rng": rng_words(self._rng)}
+                "drops": np.array(self.drops, dtype=float), "rng": rng_words(self._rng),
+                "frame_seed": np.array([float(self._frame_seed)])}
 
     def set_state(self, state: Mapping[str, FloatArray]) -> None:
         self.arm.set_state(state)
@@ -216,7 +232,17 @@ class TrainScenePlant(Plant):
         self.lamp, self.train_visible, self.holding = (bool(x) for x in state["flags"])
         self.drops = [bool(x) for x in state["drops"]]
         self._rng = rng_from_words(state["rng"])
+        self._frame_seed = int(state["frame_seed"][0])
         self._frame = None
+
+    def signals(self) -> tuple[Signal, ...]:
+        xy = ("x", "y")
+        return (Signal("train", "m", "the waggon's position", (2,), xy),
+                Signal("train_velocity", "m/s", "the waggon's velocity", (2,), xy),
+                Signal("end_effector", "m", "the hand's position", (2,), xy),
+                Signal("top_speed", "m/s", "the train's top speed"),
+                Signal("drops", "1", "objects dropped so far"),
+                Signal("drops_in", "1", "of them, those that landed in the waggon"))
 
     def truth(self) -> dict[str, FloatArray]:
         heading = self.track.heading(self.s)
@@ -224,21 +250,17 @@ class TrainScenePlant(Plant):
         return {"train": self.track.position(self.s),
                 "train_velocity": speed * np.array([math.cos(heading), math.sin(heading)]),
                 "end_effector": self.arm.q[:2].copy(),
-                "top_speed": np.array([self.track.top_speed]),
-                "drops": np.array([float(len(self.drops))]),
-                "drops_in": np.array([float(sum(self.drops))])}
+                "top_speed": np.asarray(self.track.top_speed),
+                "drops": np.asarray(float(len(self.drops))),
+                "drops_in": np.asarray(float(sum(self.drops)))}
 
-    def adjust(self, name: str, value: float) -> None:
+    def _adjust(self, name: str, value: float) -> None:
         if name == "speed":
-            if not value > 0:
-                raise ConfigError(f"speed must be > 0 m/s, got {value}")
-            self.track = Track(float(value), self._normal_acceleration)
+            self.track = Track(value, self._normal_acceleration)
         elif name == "lamp":
             self.lamp = bool(value)
-        elif name == "train_visible":
-            self.train_visible = bool(value)
         else:
-            super().adjust(name, value)
+            self.train_visible = bool(value)
         self._frame = None
 
     # -- the scene ------------------------------------------------------------------------
@@ -264,6 +286,7 @@ class TrainScenePlant(Plant):
             image = np.full((HEIGHT, WIDTH, 3), 15, dtype=np.uint8)
             exposure = sequence * self.frame_period
             spots = []
+            noise = self._frame_noise(sequence)
             if self.train_visible:  # where the train was when the frame was exposed
                 s = self.track.advance(self.s, exposure - self.time) \
                     if self.time > exposure else self.s
@@ -271,7 +294,7 @@ class TrainScenePlant(Plant):
             if self.lamp:
                 spots.append((self.arm.q[:2], (40, 40, 255)))
             for position, colour in spots:  # lights add up where they overlap
-                centre = world_to_pixel(position)[0] + self.noise * self._rng.standard_normal(2)
+                centre = world_to_pixel(position)[0] + self.noise * noise.standard_normal(2)
                 shift = 4
                 light = np.zeros_like(image)
                 cv2.circle(light, tuple(round(c * (1 << shift)) for c in centre),
@@ -280,3 +303,7 @@ class TrainScenePlant(Plant):
             image = np.asarray(cv2.GaussianBlur(image, (5, 5), 1.0), dtype=np.uint8)
             self._frame = Frame(t=exposure, image=image, sequence=sequence)
         return self._frame
+
+    def _frame_noise(self, sequence: int) -> np.random.Generator:
+        """The noise stream of frame ``sequence``."""
+        return np.random.default_rng((self._frame_seed, sequence))

@@ -12,69 +12,89 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
+from numpy.typing import NDArray
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.plotting import time_plot
+from handeye_hal.runlog import RunLog
 from handeye_hal.task import Task
 from handeye_hal.types import Reference
+from handeye_hal.units import Seconds
 
 __all__ = ["TrainTrackingTask"]
+
+
+_TRACKING = ("learn-reaction-time", "choose-lambda", "track", "load")
+"""The controller's phases in which it tracks the waggon."""
 
 
 class TrainTrackingTask(Task):
     """Judge calibration and tracking from the log (plant ``train-scene``).
 
+    Reads the ``kalman-tracking`` controller's published estimates (``reads``) and the
+    features of the target's perceiver (label ``target``).
+
     Parameters
     ----------
     settle : float
         Tracking time ignored at its start, while the filters converge [s].
+    target : str
+        Label of the perceiver of the target's light.
     """
 
     requires = frozenset({"robot", "camera"})
     plant = "train-scene"
+    conformance = MappingProxyType({"perception": {"target": {"name": "blob", "channel": 0},
+                                                   "lamp": {"name": "blob", "channel": 2}},
+                                    "period": 0.04})
+    reads = frozenset({f"ctrl.{name}" for name in (
+        "phase", "validating", "lamp_map", "lamp_linear", "singer_est", "singer_pred",
+        "cv_est", "cv_pred", "raw_est", "raw_pred", "reaction_time", "velocity_scale",
+        "rt_pass", "rt_end", "rt_scale", "rt_learned", "trial_end", "trial_scale",
+        "grasp_time")})
 
-    def __init__(self, *, settle: float = 3.0) -> None:
+    def __init__(self, *, settle: Seconds = 3.0, target: str = "target") -> None:
         self.settle = settle
+        self.target = target
 
     def reference(self, t: float) -> Reference:
         return Reference(t=t)
 
-    def metrics(self, log: Mapping[str, FloatArray]) -> dict[str, float]:
+    def metrics(self, log: RunLog) -> dict[str, float]:
         out: dict[str, float] = {}
         if "ctrl.validating" not in log:
             return out
         valid = log["ctrl.validating"] > 0
-        hand = np.column_stack([log["truth.end_effector.0"], log["truth.end_effector.1"]])
-        for key, prefix in (("calibration_error_mm", "lamp_map"),
-                            ("linear_calibration_error_mm", "lamp_linear")):
-            mapped = np.column_stack([log[f"ctrl.{prefix}_x"], log[f"ctrl.{prefix}_y"]])
+        hand = log["truth.end_effector"]
+        for key, name in (("calibration_error_mm", "lamp_map"),
+                          ("linear_calibration_error_mm", "lamp_linear")):
+            mapped = log[f"ctrl.{name}"]
             out[key] = float(1e3 * np.mean(np.linalg.norm(mapped[valid] - hand[valid],
                                                           axis=1))) if valid.any() else math.nan
         t = log["t"]
-        tracking = log["ctrl.phase"] == 2
+        tracking = _tracking(log)
         if not tracking.any():
             return out
         start = t[tracking][0] + self.settle
-        frame_t = log["ctrl.frame_t"]
-        new = tracking & (t >= start) & np.r_[True, np.diff(frame_t) != 0] & np.isfinite(frame_t)
+        frame_t = log["frame.t"]
+        new = tracking & (t >= start) & np.r_[True, np.diff(frame_t) != 0]
         rt = log["ctrl.reaction_time"][new]  # RT in use at each frame (it may be learned)
-        truth_x, truth_y = log["truth.train.0"], log["truth.train.1"]
+        train = log["truth.train"]
 
         def truth_at(times: FloatArray) -> FloatArray:
-            return np.column_stack([np.interp(times, t, truth_x), np.interp(times, t, truth_y)])
+            return np.column_stack([np.interp(times, t, train[:, 0]),
+                                    np.interp(times, t, train[:, 1])])
 
         seen = truth_at(frame_t[new])
         out["reaction_time_s"] = float(log["ctrl.reaction_time"][-1])
         ahead_ok = frame_t[new] + rt <= t[-1]
         ahead = truth_at(frame_t[new] + rt)
-        for name, est_key, pred_key in (("singer", "singer_est", "singer_pred"),
-                                        ("cv", "cv_est", "cv_pred"), ("raw", "raw", "raw")):
-            est = np.column_stack([log[f"ctrl.{est_key}_x"], log[f"ctrl.{est_key}_y"]])[new]
-            pred = np.column_stack([log[f"ctrl.{pred_key}_x"], log[f"ctrl.{pred_key}_y"]])[new]
+        for name in ("singer", "cv", "raw"):
+            est, pred = log[f"ctrl.{name}_est"][new], log[f"ctrl.{name}_pred"][new]
             out[f"estimation_rmse_m_{name}"] = _rms(est - seen)
             out[f"prediction_rmse_m_{name}"] = _rms((pred - ahead)[ahead_ok])
         # the issue's keys: the Singer filter's errors, and how much worse the baselines are
@@ -83,16 +103,15 @@ class TrainTrackingTask(Task):
         for name in ("cv", "raw"):
             out[f"estimation_ratio_{name}"] = out[f"estimation_rmse_m_{name}"] / out[
                 "estimation_rmse_m"]
-        if "ctrl.pixels_examined" in log:  # the cost of finding the light per frame
-            out["pixels_examined_mean"] = float(np.nanmean(log["ctrl.pixels_examined"][new]))
-            sigma = log["ctrl.window_sigma"]
+        examined = f"features.{self.target}.pixels_examined"
+        if examined in log:  # the cost of finding the light per frame
+            out["pixels_examined_mean"] = float(np.nanmean(log[examined][new]))
+            sigma = log[f"features.{self.target}.window_sigma"]
             if np.any(np.isfinite(sigma)):
                 out["window_sigma_px"] = float(np.nanmax(sigma))
-        in_track = tracking & (t >= start)
-        if "ctrl.reaching" in log:  # not the reaching trials for λ, which start far away
-            in_track &= log["ctrl.reaching"] == 0
-        out["tracking_error_m"] = _rms(hand[in_track] - np.column_stack(
-            [truth_x[in_track], truth_y[in_track]]))
+        # not the reaching trials for λ, which start far away
+        in_track = tracking & (t >= start) & ~log.is_level("ctrl.phase", "choose-lambda")
+        out["tracking_error_m"] = _rms(hand[in_track] - train[in_track])
         out.update(_lambda_trials(log))
         out.update(_loading_by_speed(log))
         if "truth.drops" in log and log["truth.drops"][-1] > 0:
@@ -101,34 +120,36 @@ class TrainTrackingTask(Task):
                        load_success_rate=float(hits / drops))
         return out
 
-    def plot(self, log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
-        if "ctrl.phase" not in log or not np.any(log["ctrl.phase"] == 2):
+    def plot(self, log: RunLog, directory: Path) -> list[Path]:
+        if "ctrl.phase" not in log or not np.any(_tracking(log)):
             return []
-        tracking = log["ctrl.phase"] == 2
+        tracking = _tracking(log)
         t = log["t"][tracking]
+        train, hand = log["truth.train"][tracking], log["truth.end_effector"][tracking]
+        est, pred = log["ctrl.singer_est"][tracking], log["ctrl.singer_pred"][tracking]
         tracking_plot = time_plot(directory / "tracking.png", t, [
-            ("x [m]", [("real", log["truth.train.0"][tracking]),
-                       ("estimated (Singer)", log["ctrl.singer_est_x"][tracking]),
-                       ("predicted over RT", log["ctrl.singer_pred_x"][tracking]),
-                       ("hand", log["truth.end_effector.0"][tracking])]),
-            ("y [m]", [("real", log["truth.train.1"][tracking]),
-                       ("estimated (Singer)", log["ctrl.singer_est_y"][tracking]),
-                       ("predicted over RT", log["ctrl.singer_pred_y"][tracking]),
-                       ("hand", log["truth.end_effector.1"][tracking])]),
+            (f"{axis} [m]", [("real", train[:, k]), ("estimated (Singer)", est[:, k]),
+                             ("predicted over RT", pred[:, k]), ("hand", hand[:, k])])
+            for k, axis in enumerate("xy")] + [
             ("reaction time [s]", [("RT in use", log["ctrl.reaction_time"][tracking])])],
             title="tracking the waggon (cf. seed 002, figure 4)")
         return [tracking_plot, *_rt_plot(log, directory), *_loading_plot(log, directory)]
 
 
-def _rt_plot(log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
+def _tracking(log: RunLog) -> NDArray[np.bool_]:
+    """Ticks in which the controller tracks the waggon (any phase after validation)."""
+    return np.isin(log["ctrl.phase"],
+                   [log.signal("ctrl.phase").level(name) for name in _TRACKING])
+
+
+def _rt_plot(log: RunLog, directory: Path) -> list[Path]:
     """Each detector pass of the RT search: the RT tried and the hand's mean distance."""
     if "ctrl.rt_pass" not in log or not np.any(log["ctrl.rt_pass"] > 0):
         return []
     scored = log["ctrl.rt_pass"] > 0
     index = np.flatnonzero(scored)
     passes = np.split(index, np.flatnonzero(np.diff(index) > 1) + 1)
-    hand = np.column_stack([log["truth.end_effector.0"], log["truth.end_effector.1"]])
-    train = np.column_stack([log["truth.train.0"], log["truth.train.1"]])
+    hand, train = log["truth.end_effector"], log["truth.train"]
     rt = np.array([log["ctrl.reaction_time"][p[0]] for p in passes])
     distance = np.array([np.mean(np.linalg.norm(hand[p] - train[p], axis=1)) for p in passes])
     return [time_plot(directory / "reaction-time.png", np.arange(1.0, len(passes) + 1), [
@@ -138,13 +159,12 @@ def _rt_plot(log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
         xlabel="pass")]
 
 
-def _loading_plot(log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
+def _loading_plot(log: RunLog, directory: Path) -> list[Path]:
     """Objects dropped and landed in the waggon against time, with the train's speed."""
     if "truth.drops" not in log or log["truth.drops"][-1] == 0:
         return []
-    tracking = log["ctrl.phase"] == 2  # after calibration
-    hand = np.column_stack([log["truth.end_effector.0"], log["truth.end_effector.1"]])
-    train = np.column_stack([log["truth.train.0"], log["truth.train.1"]])
+    tracking = _tracking(log)  # after calibration
+    hand, train = log["truth.end_effector"], log["truth.train"]
     distance = np.linalg.norm(hand - train, axis=1)
     return [time_plot(directory / "loading.png", log["t"][tracking], [
         ("objects", [("dropped", log["truth.drops"][tracking]),
@@ -154,7 +174,7 @@ def _loading_plot(log: Mapping[str, FloatArray], directory: Path) -> list[Path]:
         title="loading the moving waggon (cf. seed 002, section 4)")]
 
 
-def _lambda_trials(log: Mapping[str, FloatArray]) -> dict[str, float]:
+def _lambda_trials(log: RunLog) -> dict[str, float]:
     """RT learned for each λ, mean grasping time and misses of each λ tried, the λ chosen."""
     out: dict[str, float] = {}
     if "ctrl.rt_end" in log:
@@ -177,7 +197,7 @@ def _lambda_trials(log: Mapping[str, FloatArray]) -> dict[str, float]:
     return out
 
 
-def _loading_by_speed(log: Mapping[str, FloatArray]) -> dict[str, float]:
+def _loading_by_speed(log: RunLog) -> dict[str, float]:
     """Share of the objects that landed in the waggon at each top speed of the train."""
     if "truth.top_speed" not in log or "truth.drops" not in log:
         return {}

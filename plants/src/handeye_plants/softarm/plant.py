@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Literal
 
 import numpy as np
 
 from handeye_hal.arrays import FloatArray, as_vector
 from handeye_hal.errors import ConfigError, SimulationDivergedError
-from handeye_hal.plant import DeviceSet, Plant
+from handeye_hal.plant import Adjustable, DeviceSet, Plant
+from handeye_hal.signals import Signal
+from handeye_hal.units import Kilograms, Pascals, Radians, Seconds
 from handeye_plants.rng_state import rng_from_words, rng_words
 from handeye_plants.softarm.devices import SoftArmEncoders, SoftArmValves
 from handeye_plants.softarm.model import END_STOP_MARGIN, ArmModel
@@ -83,22 +86,22 @@ class SoftArmPlant(Plant):
         *,
         joints: int = 1,
         active_joints: tuple[int, ...] = (),
-        payload: float = 0.0,
-        supply_pressure: float = 6.0e5,
-        initial_pressure: float = 2.2e5,
-        valve_time_constant: float = 0.04,
+        payload: Kilograms = 0.0,
+        supply_pressure: Pascals = 6.0e5,
+        initial_pressure: Pascals = 2.2e5,
+        valve_time_constant: Seconds = 0.04,
         valve_rate_limit: float = 3.0e6,
         valve_bits: int = 11,
         hysteresis: bool = True,
         hysteresis_kappa: float = 0.02,
         creep: bool = True,
         creep_gain: float = 0.17,
-        creep_time_constant: float = 70.0,
+        creep_time_constant: Seconds = 70.0,
         thermal_drift_rate: float = 0.0,
-        encoder_resolution: float = 2 * math.pi / 2**14,
-        encoder_noise: float = math.radians(0.01),
+        encoder_resolution: Radians = 2 * math.pi / 2**14,
+        encoder_noise: Radians = math.radians(0.01),
         damping_ratio: float = 0.3,
-        integration_step: float = 1e-3,
+        integration_step: Seconds = 1e-3,
         force_law: Literal["symbolic", "python"] = "symbolic",
     ) -> None:
         if active_joints:
@@ -169,6 +172,10 @@ class SoftArmPlant(Plant):
     def devices(self) -> DeviceSet:
         return self._devices
 
+    @property
+    def stochastic(self) -> bool:
+        return self.encoder_noise > 0
+
     def reset(self, seed: int | None = None) -> None:
         self._rng = np.random.default_rng(seed)
         self._p = np.full(2 * self.n_joints, self.initial_pressure)
@@ -214,6 +221,15 @@ class SoftArmPlant(Plant):
         self._rng = rng_from_words(state["encoder.rng"])
         self._model.set_state(dict(state))
 
+    def signals(self) -> tuple[Signal, ...]:
+        n, names = (self.n_joints,), self.joint_names
+        return (Signal("q", "rad", "true joint angles", n, names),
+                Signal("dq", "rad/s", "true joint velocities", n, names),
+                Signal("p", "Pa", "tube pressures, agonist then antagonist per joint",
+                       (2 * self.n_joints,), self.devices.valves.channel_names
+                       if self.devices.valves else ()),
+                Signal("gripper_position", "m", "the gripper's centre", (3,), ("x", "y", "z")))
+
     def truth(self) -> dict[str, FloatArray]:
         q_full = np.zeros(len(JOINTS))
         q_full[list(self.active)] = self._model.q
@@ -240,19 +256,20 @@ class SoftArmPlant(Plant):
         return self._p.copy()
 
     # -- changes during a run -----------------------------------------------------------
-    adjustable = frozenset({"payload", "thermal_drift_rate", "thermal_offset"})
+    adjustable = MappingProxyType({
+        "payload": Adjustable("kg", "mass in the gripper", 0.0, MAX_PAYLOAD),
+        "thermal_drift_rate": Adjustable("1/s", "growth rate of the pair asymmetry",
+                                         -1e-2, 1e-2),
+        "thermal_offset": Adjustable("1", "pair asymmetry of every joint", -0.2, 0.2),
+    })
 
-    def adjust(self, name: str, value: float) -> None:
-        """Scenario events: ``payload`` [kg], ``thermal_drift_rate`` [1/s],
-        ``thermal_offset`` [1]."""
+    def _adjust(self, name: str, value: float) -> None:
         if name == "payload":
             self.set_payload(value)
         elif name == "thermal_drift_rate":
             self.set_thermal_drift_rate(value)
-        elif name == "thermal_offset":
-            self.set_thermal_offset(value)
         else:
-            super().adjust(name, value)
+            self.set_thermal_offset(value)
 
     @property
     def payload(self) -> float:

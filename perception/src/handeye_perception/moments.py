@@ -1,23 +1,21 @@
-"""The vision pipeline: the white object's centre and area in any camera's frame.
+"""The bright object's centre and area in a frame: threshold, then image moments.
 
-Threshold, then image moments (``cv2.moments``): centre (x, y) in pixels relative to the
-image centre (x right, y down) and area A in pixels (thesis 3.1, C.3.2). A window around
-a predicted position limits the search (and the cost); with no white pixel, or a blob
-touching the border of the image, the object is reported not (fully) visible.
-:class:`FrameAfterRest` picks the frames worth measuring when the arm moves between looks.
+Centre (x, y) in pixels relative to the image centre (x right, y down) and area A in
+pixels (thesis 3.1, C.3.2). With no bright pixel the object is not visible; a blob
+touching the border of the image (or of the searched window) is not complete, its centre
+and area biased.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from handeye_hal.types import Frame, JointState
+from handeye_hal.types import Frame
 
-__all__ = ["Blob", "FrameAfterRest", "find_blob"]
+__all__ = ["NOT_VISIBLE", "Blob", "find_blob"]
 
 
 @dataclass(frozen=True)
@@ -33,8 +31,7 @@ class Blob:
     area : float
         [px]
     complete : bool
-        False when the blob touches the image (or window) border: centre and area are
-        then biased.
+        False when the blob touches the image (or window) border.
     """
 
     visible: bool
@@ -89,37 +86,3 @@ def find_blob(frame: Frame, *, threshold: int = 128,
     y = top + m["m01"] / m["m00"] - height / 2
     border = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
     return Blob(visible=True, x=float(x), y=float(y), area=float(m["m00"]), complete=not border)
-
-
-class FrameAfterRest:
-    """Picks each new frame exposed after the arm came to rest, and no other.
-
-    A frame exposed while the arm still moved shows the scene from where the arm was then,
-    so a controller that pairs poses with images must wait for one exposed after the stop.
-
-    Attributes
-    ----------
-    rest_since : float
-        When the arm came to rest [s]; −inf when it is at rest from the start.
-    sequence : int
-        The last frame taken.
-    """
-
-    def __init__(self) -> None:
-        self.rest_since = -math.inf
-        self.sequence = -1
-
-    def expect_motion(self) -> None:
-        """A move was just sent: take no frame before it has ended."""
-        self.rest_since = math.inf
-
-    def take(self, joints: JointState, frame: Frame) -> bool:
-        """Is ``frame`` new and exposed while the arm has been at rest?"""
-        if np.any(np.abs(joints.dq) > 1e-9):
-            self.rest_since = math.inf
-            return False
-        self.rest_since = min(self.rest_since, joints.t)
-        if frame.sequence == self.sequence or frame.t < self.rest_since - 1e-9:
-            return False
-        self.sequence = frame.sequence
-        return True

@@ -4,9 +4,9 @@ import cv2
 import numpy as np
 import pytest
 
-from handeye_controllers.tracking.window import GaussianWindow
-from handeye_controllers.vision import find_blob
 from handeye_hal.types import Frame
+from handeye_perception.moments import find_blob
+from handeye_perception.window import GaussianWindow
 
 
 def disc(x, y, radius=4.0, shape=(512, 768)):

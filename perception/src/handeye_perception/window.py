@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from handeye_controllers.vision import NOT_VISIBLE, Blob
 from handeye_hal.arrays import FloatArray
 from handeye_hal.types import Frame
+from handeye_perception.moments import NOT_VISIBLE, Blob
 
 __all__ = ["GaussianWindow"]
 
@@ -55,7 +55,7 @@ class GaussianWindow:
         """The bright object among the table's pixels around ``expected`` (2,).
 
         ``expected`` and the result are relative to the image centre [px], as with
-        :func:`~handeye_controllers.vision.find_blob`. ``complete`` is False when part of
+        :func:`~handeye_perception.moments.find_blob`. ``complete`` is False when part of
         the table fell outside the image.
         """
         image = frame.image

@@ -1,0 +1,227 @@
+"""Conformance check of a :class:`~handeye_hal.Controller`, in a closed loop on a fake rig.
+
+The rig has the roles the controller ``requires``; a camera controller sees a white disc
+off the image centre through the perceivers it names in its class attribute
+``conformance["perception"]`` and must act on it. The class attribute ``conformance``
+(a mapping) may also give ``joints`` (the fake arm's joint count) and ``parameters``
+(values for a quicker check, e.g. a smaller calibration grid).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import tempfile
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from handeye_hal.controller import Controller, LearnedState
+from handeye_hal.errors import ConfigError
+from handeye_hal.params import bind_parameters
+from handeye_hal.perception import Perception
+from handeye_hal.registry import Registry, default_registry
+from handeye_hal.signals import check_values
+from handeye_hal.testing.conformance.report import Report, require
+from handeye_hal.testing.fakes import FakeArmPlant
+from handeye_hal.types import Attention, Command, Reference, RigDescription
+
+__all__ = ["check_controller", "perception_for", "rig_for"]
+
+CAMERA_OFFSET = (20.0, 12.0)
+"""Where the fake camera shows its disc at zero joint angles [px from the centre]."""
+
+
+def rig_for(requires: frozenset[str], joints: int = 3) -> FakeArmPlant:
+    """A fake plant offering the roles in ``requires``.
+
+    Pressure-driven controllers get valves (two channels per joint, read-only encoders);
+    others get a position/velocity-commanded arm whose set-points are reached quickly
+    and exactly, and a camera seeing a disc off the image centre.
+    """
+    return FakeArmPlant(joints=joints, valves="valves" in requires,
+                        camera="camera" in requires, gripper="gripper" in requires,
+                        time_constant=0.05, camera_offset=CAMERA_OFFSET)
+
+
+def perception_for(spec: Mapping[str, Mapping[str, Any]],
+                   registry: Registry | None = None) -> Perception:
+    """The perceive stage of a conformance spec: label -> table with ``name``."""
+    registry = registry or default_registry
+    perceivers = {}
+    for label, table in spec.items():
+        factory = registry.load("perceivers", str(table["name"]))
+        values = {k: v for k, v in table.items() if k != "name"}
+        perceivers[label] = factory(**bind_parameters(factory, values,
+                                                      path=f"perception.{label}"))
+    return Perception(perceivers)
+
+
+@dataclass
+class _Run:
+    commands: list[np.ndarray]
+    diagnostics: list[dict[str, np.ndarray]]
+    acted: int
+    drew: bool
+
+
+def _flat(command: Command) -> np.ndarray:
+    parts = [command.joints.values if command.joints is not None else np.zeros(0),
+             command.pressures if command.pressures is not None else np.zeros(0),
+             np.array([float(command.gripper_active)]) if command.gripper_active is not None
+             else np.zeros(0)]
+    parts += [a.centre for a in command.attention.values()]
+    return np.concatenate(parts)
+
+
+def _closed_loop(factory: Callable[..., Controller], params: dict[str, Any],
+                 spec: Mapping[str, Any], seed: int, ticks: int, period: float,
+                 keep: list[Controller] | None = None) -> _Run:
+    """Run the controller on a fresh fake rig; ``keep`` receives it (else it is closed)."""
+    requires: frozenset[str] = getattr(factory, "requires", frozenset())
+    plant = rig_for(requires, int(spec.get("joints", 3)))
+    devices = plant.devices
+    controller: Controller | None = None
+    try:
+        for device in devices.present().values():
+            device.activate()
+        perception = perception_for(spec.get("perception", {}))
+        perception.reset(devices.camera.intrinsics if devices.camera else None,
+                         np.random.default_rng(0))
+        rig = devices.describe(period, perception.signals())
+        controller = factory(rig, **params)
+        rng = np.random.default_rng(seed)
+        before = json.dumps(rng.bit_generator.state, sort_keys=True)
+        controller.reset(rng)
+        run = _Run([], [], 0, False)
+        attention: Mapping[str, Attention] = {}
+        for i in range(ticks):
+            t = i * period
+            obs = devices.observe(t)
+            features = perception(obs.frame, attention)
+            obs = dataclasses.replace(obs, features=features)
+            command = controller.step(obs, _reference(t, rig))
+            require(isinstance(command, Command), f"step returned {type(command)}")
+            if command.joints is not None:
+                require(devices.robot is not None, "joint command to a rig without a robot")
+                devices.robot.command(command.joints)  # type: ignore[union-attr]
+            if command.pressures is not None:
+                require(devices.valves is not None, "pressures sent to a rig without valves")
+                devices.valves.set_pressures(command.pressures)  # type: ignore[union-attr]
+            if command.gripper_active is not None and devices.gripper is not None:
+                devices.gripper.set_active(command.gripper_active)
+            attention = command.attention
+            run.acted += command.joints is not None or command.pressures is not None
+            run.commands.append(_flat(command))
+            run.diagnostics.append(check_values(f"controller {factory.__name__}",
+                                                controller.signals(),
+                                                controller.diagnostics()))
+            plant.step(period)
+        run.drew = json.dumps(rng.bit_generator.state, sort_keys=True) != before
+        if keep is not None:
+            keep.append(controller)
+            controller = None
+        return run
+    finally:
+        if controller is not None:
+            controller.close()
+        plant.close()
+
+
+def _reference(t: float, rig: RigDescription) -> Reference:
+    """A slow sine on every joint; mid-range pressures as the target of valve rigs."""
+    q = 0.3 * np.sin(t) * np.ones(rig.n_joints)
+    target = None
+    if rig.n_channels:
+        target = np.full(rig.n_channels, 0.5 * sum(rig.pressure_range))
+    return Reference(t=t, q=q, dq=0.3 * np.cos(t) * np.ones(rig.n_joints), ddq=-q,
+                     target=target)
+
+
+def _same(a: _Run, b: _Run) -> bool:
+    if len(a.commands) != len(b.commands):
+        return False
+    same_commands = all(np.array_equal(x, y, equal_nan=True)
+                        for x, y in zip(a.commands, b.commands, strict=True))
+    return same_commands and all(
+        all(np.array_equal(x[k], y[k], equal_nan=True) for k in x)
+        for x, y in zip(a.diagnostics, b.diagnostics, strict=True))
+
+
+def check_controller(factory: Callable[..., Controller], params: dict[str, Any] | None = None,
+                     *, ticks: int = 300, period: float = 0.02) -> Report:
+    """Check a :class:`Controller` class in a closed loop with a fake plant.
+
+    Commands must be :class:`Command` objects whose values the fake devices accept; the
+    controller must act (at least three joint or pressure commands); its diagnostics must
+    match its declared signals every tick; the same seed must give identical commands and
+    another seed different ones when it draws random numbers; a learned state must load
+    back as it was saved; a rig lacking a required role must be refused.
+    """
+    spec: Mapping[str, Any] = getattr(factory, "conformance", {})
+    params = {**(params or {}), **dict(spec.get("parameters", {}))}
+    params = bind_parameters(factory, params, path=getattr(factory, "__name__", "controller"))
+    requires: frozenset[str] = getattr(factory, "requires", frozenset())
+    report = Report(f"controller {getattr(factory, '__name__', factory)!s}")
+    if requires:
+        bare = RigDescription(control_period=period)
+        report.expect_raises("a rig without the required devices is refused", ConfigError,
+                             lambda: factory(bare, **params))
+    runs: dict[str, _Run] = {}
+    kept: list[Controller] = []
+    with report.check(f"{ticks} closed-loop ticks give valid commands and declared signals"):
+        runs["first"] = _closed_loop(factory, params, spec, 1, ticks, period, kept)
+    if "first" not in runs:
+        return report
+    with report.check("acts: at least 3 joint or pressure commands"):
+        require(runs["first"].acted >= 3, f"only {runs['first'].acted} commands in {ticks} "
+                "ticks with a visible target")
+    with report.check("same seed, same commands and signals"):
+        require(_same(runs["first"], _closed_loop(factory, params, spec, 1, ticks, period)),
+                "two runs with seed 1 differ")
+    with report.check("another seed, other commands (if it draws random numbers)"):
+        other = _closed_loop(factory, params, spec, 2, ticks, period)
+        if runs["first"].drew:
+            require(not _same(runs["first"], other), "draws random numbers, but seeds 1 "
+                    "and 2 gave the same run: the rng of reset() does not reach them")
+        else:
+            require(_same(runs["first"], other), "draws no random numbers, yet seeds 1 "
+                    "and 2 gave different runs")
+    controller = kept[0]
+    try:
+        if isinstance(controller, LearnedState):
+            with report.check("a saved learned state loads back as it was"):
+                _learned_round_trip(factory, params, spec, controller, period)
+    finally:
+        with report.check("close is idempotent"):
+            controller.close()
+            controller.close()
+    return report
+
+
+def _learned_round_trip(factory: Callable[..., Controller], params: dict[str, Any],
+                        spec: Mapping[str, Any], controller: LearnedState,
+                        period: float) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        first, second = Path(tmp) / "first", Path(tmp) / "second"
+        controller.save_learned(first)
+        fresh: list[Controller] = []
+        _closed_loop(factory, params, spec, 5, 1, period, fresh)
+        loaded = fresh[0]
+        try:
+            assert isinstance(loaded, LearnedState)
+            loaded.load_learned(first)
+            loaded.save_learned(second)
+        finally:
+            loaded.close()
+        for name in ("state.json",):
+            require(json.loads((first / name).read_text()) ==
+                    json.loads((second / name).read_text()), f"{name} differs after loading")
+        with np.load(first / "state.npz") as a, np.load(second / "state.npz") as b:
+            require(sorted(a.files) == sorted(b.files), "saved arrays differ after loading")
+            for key in a.files:
+                require(np.array_equal(a[key], b[key], equal_nan=True),
+                        f"array {key!r} differs after loading")

@@ -1,0 +1,129 @@
+"""Conformance check of a :class:`~handeye_hal.Plant`: devices, seeds, snapshots, truth."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from functools import partial
+
+import numpy as np
+
+from handeye_hal.errors import ConfigError
+from handeye_hal.plant import Plant
+from handeye_hal.signals import check_values
+from handeye_hal.testing.conformance.devices import DEVICE_CHECKS
+from handeye_hal.testing.conformance.report import Report, require
+from handeye_hal.types import CommandMode, JointCommand
+
+__all__ = ["check_plant", "drive"]
+
+
+def drive(plant: Plant, steps: int, dt: float) -> list[np.ndarray]:
+    """Drive ``plant`` with fixed set-points for ``steps`` steps; return what its devices
+    sensed at each step (joint positions, pressures and frames, flattened)."""
+    devices = plant.devices
+    sensed = []
+    for _ in range(steps):
+        if devices.valves is not None:
+            low, high = devices.valves.pressure_range
+            p = np.full(devices.valves.n_channels, 0.5 * (low + high))
+            p[::2] = 0.6 * high
+            devices.valves.set_pressures(p)
+        robot = devices.robot
+        if robot is not None and CommandMode.POSITION in robot.command_modes:
+            limits = robot.joint_limits
+            robot.command(JointCommand(CommandMode.POSITION, 0.4 * limits.lower
+                                       + 0.6 * limits.upper))
+        plant.step(dt)
+        obs = devices.observe(plant.time)
+        parts = [obs.joints.q if obs.joints else np.zeros(0),
+                 obs.pressures.p if obs.pressures else np.zeros(0),
+                 obs.frame.image.ravel().astype(float) if obs.frame else np.zeros(0)]
+        sensed.append(np.concatenate(parts))
+    return sensed
+
+
+def _snapshot(plant: Plant) -> dict[str, np.ndarray]:
+    return {k: np.array(v, dtype=float) for k, v in plant.get_state().items()}
+
+
+def _same(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> bool:
+    return a.keys() == b.keys() and all(np.array_equal(a[k], b[k], equal_nan=True) for k in a)
+
+
+def _same_readings(a: list[np.ndarray], b: list[np.ndarray]) -> bool:
+    return len(a) == len(b) and all(np.array_equal(x, y, equal_nan=True)
+                                    for x, y in zip(a, b, strict=True))
+
+
+def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25) -> Report:
+    """Check a :class:`Plant` built by ``make()``.
+
+    Devices conform; the same seed and inputs give identical states and readings and
+    another seed different readings (or identical ones for a plant that is not
+    ``stochastic``); snapshots restore exactly; ``truth()`` gives its declared signals;
+    every ``adjustable`` quantity takes the ends of its range and refuses a value
+    outside it; closing closes every device.
+    """
+    plant = make()
+    report = Report(f"plant {type(plant).__name__}")
+    try:
+        devices = plant.devices.present()
+        with report.check("offers at least one device"):
+            require(bool(devices), "no devices")
+        for device in devices.values():
+            device.activate()
+        with report.check("same seed and inputs give identical states and readings"):
+            plant.reset(seed=7)
+            first_readings = drive(plant, steps, dt)
+            first = _snapshot(plant)
+            plant.reset(seed=7)
+            again = drive(plant, steps, dt)
+            require(_same(first, _snapshot(plant)), "states differ between identical runs")
+            require(_same_readings(first_readings, again), "readings differ between "
+                    "identical runs")
+        with report.check("another seed gives other readings (if stochastic)"):
+            plant.reset(seed=8)
+            other = drive(plant, steps, dt)
+            same = _same_readings(first_readings, other)
+            if plant.stochastic:
+                require(not same, "seeds 7 and 8 gave identical readings; the seed does not "
+                        "reach the plant's noise (or declare `stochastic` False)")
+            else:
+                require(same, "not stochastic, yet seeds 7 and 8 gave different readings")
+        with report.check("time advances by dt per step"):
+            plant.reset(seed=1)
+            plant.step(dt)
+            require(abs(plant.time - dt) < 1e-9, f"time {plant.time} after one step of {dt}")
+        with report.check("set_state restores a snapshot exactly"):
+            plant.reset(seed=3)
+            drive(plant, 5, dt)
+            snapshot = plant.get_state()
+            drive(plant, steps, dt)
+            after = _snapshot(plant)
+            plant.set_state(snapshot)
+            drive(plant, steps, dt)
+            require(_same(after, _snapshot(plant)), "replay from a snapshot differs")
+        with report.check("truth() gives its declared signals, finite"):
+            values = check_values(f"plant {type(plant).__name__}", plant.signals(),
+                                  plant.truth())
+            for key, value in values.items():
+                require(bool(np.all(np.isfinite(value))), f"truth {key!r} not finite")
+        for name, quantity in plant.adjustable.items():
+            with report.check(f"adjust({name!r}) takes its range"):
+                for end in (quantity.low, quantity.high):
+                    plant.adjust(name, end)
+                    plant.step(dt)
+            beyond = quantity.high + 1.0 + abs(quantity.high)
+            report.expect_raises(f"adjust({name!r}) refuses a value outside its range",
+                                 ConfigError, partial(plant.adjust, name, beyond))
+        report.expect_raises("adjusting an unknown quantity is refused", ConfigError,
+                             lambda: plant.adjust("no such quantity", 0.0))
+        for role, device in devices.items():
+            report.extend(DEVICE_CHECKS[role](device, close=False))
+    finally:
+        with report.check("close is idempotent and closes every device"):
+            plant.close()
+            plant.close()
+            for role, device in plant.devices.present().items():
+                require(device.closed, f"{role} left open")
+    return report

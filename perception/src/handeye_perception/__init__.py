@@ -1,0 +1,1 @@
+"""Perceivers of handeye-hal: they turn camera frames into declared features."""
