@@ -89,6 +89,11 @@ def run_ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], cloc
     controller_name = f"controller {type(rig.controller).__name__}"
     task_name = f"task {type(rig.task).__name__}"
     plant_name = f"plant {type(rig.plant).__name__}"
+    # declarations are fixed for the run: read them once
+    published = (("ctrl", controller_name, rig.controller.signals(), rig.controller.diagnostics),
+                 ("task", task_name, rig.task.signals(), rig.task.diagnostics),
+                 ("truth", plant_name, rig.plant.signals() if rig.plant else (),
+                  rig.plant.truth if rig.plant else dict))
     attention: Mapping[str, Attention] = {}
     applied = 0
     for tick in range(n_ticks):
@@ -118,10 +123,8 @@ def run_ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], cloc
             values["events"] = float(applied)
         for label, found in observation.features.items():
             values.update((f"features.{label}.{k}", v) for k, v in found.items())
-        for prefix, owner, signals, given in (
-                ("ctrl", controller_name, rig.controller.signals(), rig.controller.diagnostics()),
-                ("task", task_name, rig.task.signals(), rig.task.diagnostics()),
-                ("truth", plant_name, rig.plant.signals() if rig.plant else (), truth)):
+        for prefix, owner, signals, source in published:
+            given = truth if prefix == "truth" else source()
             checked = check_values(owner, signals, given)
             values.update((f"{prefix}.{k}", v) for k, v in checked.items())
         recorder.append(values)

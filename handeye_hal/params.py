@@ -135,8 +135,10 @@ def coerce(value: Any, annotation: Any, path: str) -> Any:
             try:
                 return coerce(value, option, path)
             except ConfigError as exc:
-                errors.append(exc.detail)
-        raise ConfigError(errors[0] if len(errors) == 1 else " or ".join(errors), path=path)
+                errors.append(exc)
+        if len(errors) == 1:  # X | None: the error of X, with its own key path
+            raise errors[0]
+        raise ConfigError(" or ".join(e.detail for e in errors), path=path)
     if origin is typing.Literal:
         if value not in args:
             choices = ", ".join(repr(a) for a in args)

@@ -179,6 +179,7 @@ def _finish(recorder: RunRecorder, rig: Rig | None, scenario: Scenario,
             metrics = score(rig.task, run_log)
         except Exception as exc:  # a short, interrupted log must not hide the run
             log.warning("metrics could not be computed: %s", exc)
+            recorder.update_manifest(metrics_error=f"{type(exc).__name__}: {exc}")
     recorder.write_metrics(metrics)
     if scenario.recording.plots and run_log.rows > 1:
         plots = directory / "plots"

@@ -15,6 +15,7 @@ from handeye_hal.types import JointState, Observation, PressureState, Reference
 from ..conftest import SCENARIOS
 
 
+@pytest.mark.slow
 def test_learns_the_sine_online_and_beats_the_pid(tmp_path):
     duration = f"duration={6 * 2 * math.pi}"
     network = run_scenario(load_scenario(SCENARIOS / "softarm-sine-network.toml", [duration]),

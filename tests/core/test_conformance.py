@@ -72,3 +72,60 @@ def test_checker_catches_a_controller_with_wrong_shapes():
 
     report = check_controller(Wrong)
     assert any("valid commands" in p for p in report.problems)
+
+
+def spied(cls, *interfaces):
+    """A subclass of ``cls`` that records which of the interfaces' public methods run."""
+    calls = set()
+
+    def wrap(name):
+        original = getattr(cls, name)
+
+        def method(self, *args, **kwargs):
+            calls.add(name)
+            return original(self, *args, **kwargs)
+
+        return method
+
+    names = [n for interface in interfaces for n, v in vars(interface).items()
+             if callable(v) and not n.startswith("_") and not isinstance(v, type)]
+    spy = type(f"Spied{cls.__name__}", (cls,), {n: wrap(n) for n in names})
+    spy.__module__ = __name__
+    spy.calls, spy.interface_methods = calls, set(names)
+    return spy
+
+
+def _spies():
+    from handeye_controllers.local_network import LocalNetworkController
+    from handeye_hal.controller import Controller, LearnedState
+    from handeye_hal.perception import Perceiver
+    from handeye_hal.plant import Plant
+    from handeye_hal.task import Task
+    from handeye_perception.blob import BlobPerceiver
+    from handeye_plants.oscar.task import PositioningTask
+
+    return {"plant": spied(FakeArmPlant, Plant),
+            "controller": spied(LocalNetworkController, Controller, LearnedState),
+            "task": spied(PositioningTask, Task), "perceiver": spied(BlobPerceiver, Perceiver)}
+
+
+SPIES = _spies()
+for _spy in SPIES.values():
+    globals()[_spy.__name__] = _spy  # importable as tests.core.test_conformance:<name>
+
+
+def test_the_checkers_call_every_interface_method():
+    from handeye_hal.testing import check_perceiver, check_task
+
+    spy = SPIES["plant"]
+    check_plant(lambda: spy(camera=True, gripper=True)).raise_for_problems()
+    assert spy.interface_methods - spy.calls == set()
+    spy = SPIES["controller"]
+    check_controller(spy).raise_for_problems()
+    assert spy.interface_methods - spy.calls == set()
+    spy = SPIES["task"]
+    check_task(spy).raise_for_problems()
+    assert spy.interface_methods - spy.calls == set()
+    spy = SPIES["perceiver"]
+    check_perceiver(spy).raise_for_problems()
+    assert spy.interface_methods - spy.calls == set()

@@ -191,6 +191,7 @@ def test_a_goal_left_early_keeps_its_last_error_for_the_remaining_steps(tmp_path
     plant.close()
 
 
+@pytest.mark.slow
 def test_the_controller_learns_to_position_within_150_goals(tmp_path):
     scenario = load_scenario(SCENARIOS / "oscar-positioning.toml",
                              ["task.goals=150", "task.last=50"])

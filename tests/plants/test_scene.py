@@ -130,6 +130,7 @@ def test_tracking_run_calibrates_and_tracks(tmp_path):
     assert m["pixels_examined_mean"] < 5000
 
 
+@pytest.mark.slow
 def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
     scenario = load_scenario(SCENARIOS / "waggon-loading.toml")
     m = run_scenario(scenario, tmp_path / "load", progress=False).metrics
@@ -142,6 +143,7 @@ def test_loading_drops_into_the_waggon_only_when_matched(tmp_path):
     assert "drops" not in m  # never matched closely enough: the magnet keeps its object
 
 
+@pytest.mark.slow
 def test_the_reaction_time_is_learned_in_passes_after_the_detector(tmp_path):
     scenario = load_scenario(SCENARIOS / "train-learn-rt.toml", [
         "duration=420.0", "controller.reaction_time_learning.rounds=5",
@@ -158,6 +160,7 @@ def test_the_reaction_time_is_learned_in_passes_after_the_detector(tmp_path):
     assert train[:, 0].min() > 0.8  # and after the detector at x1 = 0.9 m
 
 
+@pytest.mark.slow
 def test_lambda_is_chosen_by_reaching_trials(tmp_path):
     text = (SCENARIOS / "learn-reaction-time.toml").read_text()
     start = text.index("[controller.reaction_time_learning]")
@@ -176,6 +179,7 @@ def test_lambda_is_chosen_by_reaching_trials(tmp_path):
     assert m["lambda_opt"] == 1.0  # chosen, against the initial 0.75
 
 
+@pytest.mark.slow
 def test_the_reaction_time_is_learned_for_each_lambda(tmp_path):
     scenario = load_scenario(SCENARIOS / "learn-reaction-time.toml", [
         "duration=540.0", "controller.lambda_search.scales=[1.0, 1.5]",

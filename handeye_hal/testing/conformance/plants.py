@@ -109,7 +109,8 @@ def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25)
             for key, value in values.items():
                 require(bool(np.all(np.isfinite(value))), f"truth {key!r} not finite")
         for name, quantity in plant.adjustable.items():
-            with report.check(f"adjust({name!r}) takes its range"):
+            with report.check(f"adjust({name!r}) takes its range [{quantity.low:g}, "
+                              f"{quantity.high:g}] {quantity.unit}"):
                 for end in (quantity.low, quantity.high):
                     plant.adjust(name, end)
                     plant.step(dt)

@@ -64,7 +64,7 @@ def find_blob(frame: Frame, *, threshold: int = 128,
     if frame.image.ndim == 2:
         image = frame.image
     elif channel is not None:
-        image = np.ascontiguousarray(frame.image[:, :, channel])
+        image = cv2.extractChannel(frame.image, channel)
     else:
         image = cv2.cvtColor(frame.image, cv2.COLOR_RGB2GRAY)
     height, width = image.shape
@@ -79,10 +79,14 @@ def find_blob(frame: Frame, *, threshold: int = 128,
     if image.size == 0:
         return NOT_VISIBLE
     _, mask = cv2.threshold(image, threshold, 255, cv2.THRESH_BINARY)
-    m = cv2.moments(mask, binaryImage=True)
-    if m["m00"] == 0:
+    # the moments of the bright pixels' bounding box are those of the whole mask, at a
+    # fraction of the cost for a small object in a large image
+    x0, y0, w, h = cv2.boundingRect(mask)
+    if w == 0:
         return NOT_VISIBLE
-    x = left + m["m10"] / m["m00"] - width / 2
-    y = top + m["m01"] / m["m00"] - height / 2
-    border = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
+    m = cv2.moments(mask[y0:y0 + h, x0:x0 + w], binaryImage=True)
+    x = left + x0 + m["m10"] / m["m00"] - width / 2
+    y = top + y0 + m["m01"] / m["m00"] - height / 2
+    rows, cols = mask.shape
+    border = x0 == 0 or y0 == 0 or x0 + w == cols or y0 + h == rows
     return Blob(visible=True, x=float(x), y=float(y), area=float(m["m00"]), complete=not border)
