@@ -23,10 +23,10 @@ from tempfile import TemporaryDirectory
 
 import numpy as np
 
-from handeye_controllers.tracking.window import GaussianWindow
-from handeye_controllers.vision import Blob, find_blob
 from handeye_hal.runner import run_scenario
 from handeye_hal.scenario import load_scenario
+from handeye_perception.moments import Blob, find_blob
+from handeye_perception.window import GaussianWindow
 from handeye_plants.oscar import OscarPlant, inverse_kinematics
 from handeye_plants.scene import TrainScenePlant, world_to_pixel
 from handeye_plants.scene.plant import HEIGHT, WIDTH
