@@ -65,6 +65,27 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from handeye_hal.sweep.engine import run_sweep, sweep_client
+    from handeye_hal.sweep.report import write_report
+    from handeye_hal.sweep.spec import load_sweep
+
+    spec = load_sweep(args.sweep, out=args.out, seeds=args.seeds)
+    points = spec.points()  # validates every point before anything runs
+    print(f"sweep of {spec.scenario.name}: {len(points)} runs into {spec.out}/")
+    results = run_sweep(spec, lambda: sweep_client(args.scheduler, args.workers),
+                        progress=not args.no_progress)
+    written = write_report(spec, results)
+    done = sum(row.get("status") == "completed" for _, row in results)
+    skipped = sum(bool(row.get("skipped")) for _, row in results)
+    print(f"{done} of {len(results)} completed ({skipped} already were); "
+          f"{', '.join(str(p) for p in written[:2])}")
+    for point, row in results:
+        if row.get("status") != "completed":
+            print(f"  {point.name}: {row.get('status')} {row.get('error', '')}")
+    return 0 if done == len(results) else 1
+
+
 def _cmd_list(args: argparse.Namespace) -> int:
     for kind in GROUPS:
         plugins = default_registry.plugins(kind)
@@ -132,6 +153,22 @@ def build_parser() -> argparse.ArgumentParser:
     metrics.add_argument("--dry-run", action="store_true",
                          help="print the metrics without replacing metrics.json")
     metrics.set_defaults(func=_cmd_metrics)
+
+    sweep = sub.add_parser("sweep", help="run a sweep of seeds and parameters on Dask",
+                           description="Run every point of a sweep file (a scenario, seeds "
+                                       "and a grid of --set overrides) as a run directory, "
+                                       "on an embedded Dask cluster or an existing one; "
+                                       "then write results.csv, summary.md and plots/.")
+    sweep.add_argument("sweep", type=Path, help="sweep TOML file")
+    sweep.add_argument("--out", help="sweep directory (default: the file's `out`, else "
+                                     "runs/sweeps/<name>)")
+    sweep.add_argument("--seeds", type=int, nargs="+", help="replace the file's seeds")
+    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="use this Dask scheduler instead of an embedded local cluster")
+    sweep.add_argument("--workers", type=int, help="worker processes of the embedded cluster "
+                                                   "(default: one per core)")
+    sweep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    sweep.set_defaults(func=_cmd_sweep)
 
     lst = sub.add_parser("list", help="list registered plug-ins by kind",
                          description="List every registered plug-in with its distribution.")

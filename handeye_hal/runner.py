@@ -10,7 +10,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -71,6 +71,7 @@ def run_scenario(
     progress: bool = True,
     registry: Registry | None = None,
     learned: Path | None = None,
+    manifest_extra: Mapping[str, Any] | None = None,
 ) -> RunResult:
     """Run ``scenario`` and write its run directory.
 
@@ -87,6 +88,8 @@ def run_scenario(
         Start the controller from this learned state (the ``learned/`` directory of an
         earlier run). A controller with a learned state (:class:`LearnedState`) saves it
         into ``<directory>/learned/`` at the end of every run, also a failed one.
+    manifest_extra : mapping, optional
+        More fields for ``manifest.json`` (a sweep stamps its point's configuration hash).
 
     Returns
     -------
@@ -103,6 +106,8 @@ def run_scenario(
     realtime = scenario.realtime if realtime is None else realtime
     recorder = RunRecorder(directory, scenario.to_dict(), seed=scenario.seed,
                            flush_interval=scenario.recording.flush_interval)
+    if manifest_extra:
+        recorder.update_manifest(**manifest_extra)
     log.info("run %r -> %s (realtime=%s)", scenario.name, directory, realtime)
     clock: Clock = RealTimeClock(scenario.period) if realtime else SimulatedClock(scenario.period)
     status, error = "failed", None

@@ -1,0 +1,1 @@
+"""Sweeps of runs over seeds and parameter grids, on Dask (``handeye sweep``)."""

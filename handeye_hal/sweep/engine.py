@@ -1,0 +1,187 @@
+"""Run a sweep's points on Dask: an embedded local cluster, or any existing one.
+
+Every point runs :func:`run_point` in a worker process and becomes an ordinary run
+directory under ``<out>/runs/``. A point that already has a completed run with the same
+configuration hash is skipped, so a sweep can be resumed, and run again without doing any
+work. A point that fails is recorded with its error and the sweep goes on; a point whose
+worker died is retried once (Dask ``retries=1``) after its partial directory is moved
+aside into ``<out>/attempts/`` (nothing is deleted).
+
+The embedded cluster (:func:`sweep_client` without an address) has one worker process
+per core, each with one thread, bound to 127.0.0.1 (its dashboard too, when bokeh is
+installed).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import os
+import shutil
+import time
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from handeye_hal.errors import ConfigError, HandeyeError, MissingDependencyError
+from handeye_hal.sweep.spec import Point, SweepSpec
+
+__all__ = ["point_status", "run_point", "run_sweep", "sweep_client"]
+
+log = logging.getLogger(__name__)
+
+
+def _distributed() -> Any:
+    try:
+        import distributed
+    except ModuleNotFoundError as exc:
+        raise MissingDependencyError("sweeps run on Dask; install it with: pip install "
+                                     "'handeye-hal[sweep]'") from exc
+    return distributed
+
+
+@contextlib.contextmanager
+def sweep_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """A Dask client: of the cluster at ``scheduler`` (``tcp://host:port``), or of an
+    embedded local cluster of ``workers`` processes (default: one per core)."""
+    distributed = _distributed()
+    if scheduler is not None:
+        try:
+            client = distributed.Client(scheduler, timeout="10s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}; "
+                              "start one with `dask scheduler` (docs/sweeps.md)") from exc
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    try:
+        import bokeh  # noqa: F401 - only to know whether a dashboard can be served
+        dashboard: str | None = "127.0.0.1:0"
+    except ModuleNotFoundError:
+        dashboard = None
+    n = workers or os.cpu_count() or 1
+    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=dashboard,
+                                  silence_logs=logging.ERROR) as cluster, \
+            distributed.Client(cluster) as client:
+        yield client
+
+
+def point_status(directory: Path, config_hash: str) -> str | None:
+    """``"completed"``, another status, or None when ``directory`` holds no run of it."""
+    try:
+        manifest = json.loads((directory / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return None
+    if manifest.get("config_hash") not in (None, config_hash):
+        return None
+    return str(manifest.get("status"))
+
+
+def _set_aside(directory: Path) -> None:
+    """Move an unfinished attempt out of the way, keeping everything it wrote."""
+    if not directory.exists():
+        return
+    attempts = directory.parent.parent / "attempts"
+    attempts.mkdir(parents=True, exist_ok=True)
+    for k in range(1, 1000):
+        target = attempts / f"{directory.name}.{k}"
+        if not target.exists():
+            shutil.move(str(directory), str(target))
+            return
+
+
+def run_point(scenario: str, overrides: Sequence[str], seed: int, directory: str,
+              config_hash: str) -> dict[str, Any]:
+    """Run one point (in a worker); return its row: status, metrics, wall time, error."""
+    from handeye_hal.runner import run_scenario
+    from handeye_hal.scenario import load_scenario
+
+    path = Path(directory)
+    start = time.perf_counter()
+    row: dict[str, Any] = {"status": "failed", "error": "", "metrics": {}}
+    if point_status(path, config_hash) == "completed":
+        row.update(status="completed", skipped=True)
+        row["metrics"] = json.loads((path / "metrics.json").read_text())
+        return row
+    _set_aside(path)
+    try:
+        result = run_scenario(load_scenario(scenario, list(overrides), seed=seed), path,
+                              progress=False, manifest_extra={"config_hash": config_hash})
+        row.update(status=result.status, metrics=result.metrics)
+    except HandeyeError as exc:
+        row["error"] = f"{type(exc).__name__}: {exc}"
+    except Exception as exc:  # a bug in a plug-in must not stop the sweep
+        row["error"] = f"{type(exc).__name__}: {exc}"
+    row["wall_time"] = time.perf_counter() - start
+    return row
+
+
+def run_sweep(spec: SweepSpec, connect: Callable[[], contextlib.AbstractContextManager[Any]],
+              *, progress: bool = True,
+              on_result: Callable[[Point, dict[str, Any]], None] | None = None
+              ) -> list[tuple[Point, dict[str, Any]]]:
+    """Run every point of ``spec`` not yet completed; return (point, row) for all of them,
+    in the order of the points.
+
+    ``connect()`` gives the Dask client as a context manager (e.g. ``sweep_client``); it is
+    not called when every point is already completed.
+    """
+    points = spec.points()
+    runs = spec.out / "runs"
+    runs.mkdir(parents=True, exist_ok=True)
+    rows: dict[int, dict[str, Any]] = {}
+    pending = []
+    for i, point in enumerate(points):
+        directory = runs / point.name
+        if point_status(directory, point.config_hash) == "completed":
+            rows[i] = {"status": "completed", "skipped": True, "error": "",
+                       "metrics": json.loads((directory / "metrics.json").read_text()),
+                       "wall_time": _wall_time(directory)}
+        else:
+            pending.append(i)
+    if pending:
+        with connect() as client:
+            _run_pending(spec, points, pending, rows, client, progress, on_result)
+    return [(point, rows[i]) for i, point in enumerate(points)]
+
+
+def _run_pending(spec: SweepSpec, points: list[Point], pending: list[int],
+                 rows: dict[int, dict[str, Any]], client: Any, progress: bool,
+                 on_result: Callable[[Point, dict[str, Any]], None] | None) -> None:
+    from tqdm import tqdm
+
+    distributed = _distributed()
+    futures = {}
+    for i in pending:
+        point = points[i]
+        directory = (spec.out / "runs" / point.name).resolve()
+        future = client.submit(run_point, str(spec.scenario), list(point.overrides),
+                               point.seed, str(directory), point.config_hash,
+                               key=f"handeye-{point.name}", pure=False, retries=1)
+        futures[future] = i
+    bar = tqdm(total=len(points), initial=len(points) - len(pending), desc=spec.out.name,
+               unit="run", disable=not progress, leave=False, dynamic_ncols=True)
+    try:
+        for future in distributed.as_completed(futures):
+            i = futures[future]
+            try:
+                rows[i] = future.result()
+            except Exception as exc:  # the worker died twice, or the cluster went away
+                rows[i] = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                           "metrics": {}}
+            if on_result is not None:
+                on_result(points[i], rows[i])
+            bar.update(1)
+    finally:
+        bar.close()
+
+
+def _wall_time(directory: Path) -> float:
+    try:
+        return float(json.loads((directory / "manifest.json").read_text())["wall_time"])
+    except (OSError, ValueError, KeyError):
+        return float("nan")

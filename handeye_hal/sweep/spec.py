@@ -1,0 +1,171 @@
+"""Sweep files: a scenario, seeds and a grid of ``--set`` overrides, expanded to points.
+
+::
+
+    scenario = "../oscar-positioning.toml"   # relative to this file
+    seeds = [1, 2, 3]                        # or seeds = { start = 1, stop = 4 }
+    out = "runs/sweeps/oscar-positioning"    # default: runs/sweeps/<sweep file's name>
+
+    [set]                                    # the same for every point
+    "task.goals" = 800
+
+    [grid]                                   # one point per combination, times the seeds
+    "controller.null_samples" = [true, false]
+
+Each point is an ordinary run directory, named after its grid values and seed and the
+hash of its resolved configuration: a point whose hash already has a completed run is
+not run again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import re
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from handeye_hal.errors import ConfigError
+from handeye_hal.scenario import load_scenario
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+__all__ = ["Point", "SweepSpec", "load_sweep"]
+
+
+@dataclass(frozen=True)
+class Point:
+    """One run of a sweep.
+
+    Attributes
+    ----------
+    values : mapping of str to value
+        The grid values of this point (``--set`` keys).
+    seed : int
+    overrides : tuple of str
+        Every ``--set`` of the run (the fixed ones and the grid's).
+    config_hash : str
+        SHA-256 of the resolved scenario (hex).
+    name : str
+        The run directory's name.
+    """
+
+    values: Mapping[str, Any]
+    seed: int
+    overrides: tuple[str, ...]
+    config_hash: str
+    name: str
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep file."""
+
+    scenario: Path
+    seeds: tuple[int, ...]
+    fixed: Mapping[str, Any]
+    grid: Mapping[str, tuple[Any, ...]]
+    out: Path
+    source: Path | None = None
+
+    @property
+    def parameters(self) -> tuple[str, ...]:
+        """The swept keys, in the order of the grid."""
+        return tuple(self.grid)
+
+    def points(self) -> list[Point]:
+        """Every (grid combination, seed), validated by loading its scenario."""
+        out = []
+        combinations = itertools.product(*self.grid.values()) if self.grid else [()]
+        for combination in combinations:
+            values = dict(zip(self.grid, combination, strict=True))
+            settings = {**self.fixed, **values}
+            overrides = tuple(f"{k}={_toml_value(v)}" for k, v in settings.items())
+            for seed in self.seeds:
+                scenario = load_scenario(self.scenario, overrides, seed=seed)
+                digest = config_hash(scenario.to_dict())
+                out.append(Point(values, seed, overrides, digest,
+                                 _name(values, seed, digest)))
+        return out
+
+
+def config_hash(config: Mapping[str, Any]) -> str:
+    """SHA-256 of a resolved scenario (its TOML-ready dictionary), hex."""
+    text = json.dumps(config, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def _name(values: Mapping[str, Any], seed: int, digest: str) -> str:
+    parts = [f"{key.rsplit('.', 1)[-1]}={_toml_value(value)}" for key, value in values.items()]
+    slug = re.sub(r"[^A-Za-z0-9=.,_-]+", "_", ",".join([*parts, f"seed={seed}"]))
+    return f"{slug[:100]}-{digest[:10]}"
+
+
+def _seeds(raw: Any) -> tuple[int, ...]:
+    if isinstance(raw, list) and raw and all(isinstance(s, int) and not isinstance(s, bool)
+                                             and s >= 0 for s in raw):
+        return tuple(raw)
+    if isinstance(raw, Mapping) and set(raw) <= {"start", "stop"} and all(
+            isinstance(raw.get(k), int) for k in ("start", "stop")) and \
+            0 <= raw["start"] < raw["stop"]:
+        return tuple(range(raw["start"], raw["stop"]))
+    raise ConfigError(f"expected a list of seeds >= 0 or {{ start = a, stop = b }} with "
+                      f"0 <= a < b, got {raw!r}", path="seeds")
+
+
+def load_sweep(path: str | Path, *, out: str | Path | None = None,
+               seeds: Sequence[int] | None = None) -> SweepSpec:
+    """Read and validate a sweep file (every point's scenario is loaded once).
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read, a key is unknown, or a point's scenario is invalid
+        (the message names the point's overrides).
+    """
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ConfigError(f"cannot read sweep {str(path)!r}: {exc.strerror}") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: malformed TOML: {exc}") from exc
+    unknown = sorted(set(raw) - {"scenario", "seeds", "set", "grid", "out"})
+    if unknown:
+        raise ConfigError(f"unknown keys {unknown} (accepted: scenario, seeds, set, grid, "
+                          "out)", path=str(path))
+    if not isinstance(raw.get("scenario"), str):
+        raise ConfigError("expected the path of a scenario file", path="scenario")
+    scenario = (path.parent / raw["scenario"]).resolve()
+    fixed = raw.get("set", {})
+    grid = raw.get("grid", {})
+    if not isinstance(fixed, Mapping) or not isinstance(grid, Mapping):
+        raise ConfigError("[set] and [grid] must be tables of --set keys")
+    for key, values in grid.items():
+        if not isinstance(values, list) or not values:
+            raise ConfigError(f"expected a non-empty list of values, got {values!r}",
+                              path=f"grid.{key}")
+    default_out = Path("runs") / "sweeps" / path.stem
+    spec = SweepSpec(scenario=scenario,
+                     seeds=tuple(seeds) if seeds else _seeds(raw.get("seeds", [0])),
+                     fixed=dict(fixed), grid={k: tuple(v) for k, v in grid.items()},
+                     out=Path(out) if out is not None else Path(raw.get("out", default_out)),
+                     source=path)
+    return spec
