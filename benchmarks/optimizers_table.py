@@ -6,8 +6,13 @@ summed squared error below 0.025 per pattern within the evaluation budget. Every
 starts from the same random weights in each trial.
 
     python benchmarks/optimizers_table.py                 # 100 trials per cell
-    python benchmarks/optimizers_table.py --trials 10000  # the thesis's count (hours)
+    python benchmarks/optimizers_table.py --trials 10000 --dask   # the thesis's count,
+                                                          # on every core (about an hour)
     python benchmarks/optimizers_table.py --short         # CI: a few trials
+
+With ``--dask`` the trials run in chunks on the sweep engine's cluster (an embedded
+LocalCluster, or ``--scheduler tcp://HOST:PORT``); the table is the same as in one
+process (every trial's start depends on the seed and its number only).
 
 The thesis's figures are printed beside ours. Its table is badly OCR'd; the success rates
 below are our reading of it, checked against the text (e.g. "dfp ... only reaches a
@@ -22,10 +27,12 @@ import argparse
 import json
 import math
 import time
+from typing import Any
 
 import numpy as np
 
 from handeye_controllers.learning import METHODS, Network, minimize
+from handeye_hal.sweep.engine import map_tasks, sweep_client
 
 THESIS_SUCCESS = {  # percent, (XOR, sin(x)cos(2x), tan(x)); None: not legible
     "bp": (91.3, 15.0, 0.0),
@@ -49,29 +56,43 @@ def problems() -> dict[str, tuple[Network, np.ndarray, np.ndarray]]:
     }
 
 
-def run(trials: int, budget: int, seed: int) -> dict[str, dict[str, dict[str, float]]]:
-    table: dict[str, dict[str, dict[str, float]]] = {}
-    for name, (net, x, y) in problems().items():
-        target = 0.025 * len(x)
-        table[name] = {}
-        starts = [net.initial_weights(np.random.default_rng([seed, t]), scale=2.0)
-                  for t in range(trials)]
-        for method in METHODS:
-            wins, evaluations = 0, []
-            for w0 in starts:
-                def objective(w: np.ndarray, net: Network = net, x: np.ndarray = x,
-                              y: np.ndarray = y) -> tuple[float, np.ndarray]:
-                    return net.error_and_gradient(w, x, y)
+def trial_chunk(name: str, method: str, first: int, count: int, budget: int,
+                seed: int) -> list[float]:
+    """Evaluations to reach the target of trials ``first`` … ``first + count − 1`` of one
+    cell (NaN for a trial that did not within the budget)."""
+    net, x, y = problems()[name]
+    target = 0.025 * len(x)
 
-                result = minimize(objective, w0, method, target=target,
-                                  max_evaluations=budget)
-                if result.reached_target:
-                    wins += 1
-                    evaluations.append(result.evaluations)
-            table[name][method] = {
-                "success_percent": 100.0 * wins / trials,
-                "mean_evaluations": float(np.mean(evaluations)) if evaluations else math.nan,
-            }
+    def objective(w: np.ndarray) -> tuple[float, np.ndarray]:
+        return net.error_and_gradient(w, x, y)
+
+    out = []
+    for t in range(first, first + count):
+        w0 = net.initial_weights(np.random.default_rng([seed, t]), scale=2.0)
+        result = minimize(objective, w0, method, target=target, max_evaluations=budget)
+        out.append(float(result.evaluations) if result.reached_target else math.nan)
+    return out
+
+
+def run(trials: int, budget: int, seed: int, client: Any = None, chunk: int = 250
+        ) -> dict[str, dict[str, dict[str, float]]]:
+    """The table; with a Dask ``client``, its cells' trials in chunks on the cluster."""
+    cells = [(name, method) for name in problems() for method in METHODS]
+    items = [(name, method, first, min(chunk, trials - first), budget, seed)
+             for name, method in cells for first in range(0, trials, chunk)]
+    if client is None:
+        results = [trial_chunk(*item) for item in items]
+    else:
+        results = map_tasks(trial_chunk, items, client, desc="trials")
+    collected: dict[tuple[str, str], list[float]] = {cell: [] for cell in cells}
+    for (name, method, *_), evaluations in zip(items, results, strict=True):
+        collected[name, method] += evaluations
+    table: dict[str, dict[str, dict[str, float]]] = {}
+    for (name, method), evaluations in collected.items():
+        won = np.array(evaluations)[np.isfinite(evaluations)]
+        table.setdefault(name, {})[method] = {
+            "success_percent": 100.0 * won.size / trials,
+            "mean_evaluations": float(won.mean()) if won.size else math.nan}
     return table
 
 
@@ -83,10 +104,18 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--short", action="store_true", help="3 trials, 500 evaluations")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--dask", action="store_true",
+                        help="run the trials on a Dask cluster (the sweep engine's)")
+    parser.add_argument("--scheduler", help="with --dask: an existing scheduler's address")
+    parser.add_argument("--workers", type=int, help="with --dask: local worker processes")
     args = parser.parse_args()
     trials, budget = (3, 500) if args.short else (args.trials, args.budget)
     start = time.perf_counter()
-    table = run(trials, budget, args.seed)
+    if args.dask:
+        with sweep_client(args.scheduler, args.workers) as client:
+            table = run(trials, budget, args.seed, client)
+    else:
+        table = run(trials, budget, args.seed)
     if args.json:
         print(json.dumps(table, indent=2))
         return

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import time
 from collections.abc import Iterator, Mapping
 from typing import Any
 
@@ -83,8 +84,13 @@ def declared_signals(rig: Rig, events: bool) -> tuple[Signal, ...]:
 
 
 def run_ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], clock: Clock,
-              period: float, n_ticks: int, events: tuple[Event, ...]) -> Iterator[int]:
-    """Run the ticks, yielding each tick's index once it is recorded."""
+              period: float, n_ticks: int, events: tuple[Event, ...],
+              tick_times: list[float] | None = None) -> Iterator[int]:
+    """Run the ticks, yielding each tick's index once it is recorded.
+
+    ``tick_times`` receives each tick's wall time from its start to the clock's wait [s]
+    (what a real-time run must fit into its period).
+    """
     devices = rig.devices
     controller_name = f"controller {type(rig.controller).__name__}"
     task_name = f"task {type(rig.task).__name__}"
@@ -97,6 +103,7 @@ def run_ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], cloc
     attention: Mapping[str, Attention] = {}
     applied = 0
     for tick in range(n_ticks):
+        started = time.perf_counter()
         t = tick * period
         while applied < len(events) and events[applied].at <= t + 1e-9:
             assert rig.plant is not None  # checked when the scenario was read
@@ -130,6 +137,8 @@ def run_ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], cloc
         recorder.append(values)
         for item in steppables:
             item.step(period)
+        if tick_times is not None:
+            tick_times.append(time.perf_counter() - started)
         clock.wait()
         yield tick
         if rig.task.finished:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from tqdm import tqdm
 
 from handeye_hal.clock import Clock, RealTimeClock, SimulatedClock
@@ -112,6 +113,7 @@ def run_scenario(
     clock: Clock = RealTimeClock(scenario.period) if realtime else SimulatedClock(scenario.period)
     status, error = "failed", None
     rig: Rig | None = None
+    tick_times: list[float] = []
     try:
         rig = build(scenario, registry=registry, run_directory=directory)
         if learned is not None:
@@ -124,7 +126,7 @@ def run_scenario(
         with _progress(scenario, progress) as bar:
             clock.start()
             for _ in run_ticks(rig, recorder, steppables, clock, scenario.period,
-                               scenario.n_ticks, scenario.events):
+                               scenario.n_ticks, scenario.events, tick_times):
                 bar.update(1)
         status = "completed"
     except KeyboardInterrupt:
@@ -144,9 +146,18 @@ def run_scenario(
         ticks = recorder.rows
         recorder.close(status, ticks=ticks, sim_time=ticks * scenario.period,
                        overruns=clock.overruns, realtime=realtime, error=error,
-                       metrics=metrics)
+                       metrics=metrics, tick_time=_tick_time(tick_times))
     return RunResult(directory, status, metrics, ticks, ticks * scenario.period,
                      recorder.wall_time, clock.overruns)
+
+
+def _tick_time(times: list[float]) -> dict[str, float]:
+    """Median, 99th percentile and largest wall time of a tick's work [s]."""
+    if not times:
+        return {}
+    values = np.array(times)
+    return {"median": float(np.median(values)), "p99": float(np.percentile(values, 99)),
+            "max": float(values.max())}
 
 
 def _load_learned(controller: Controller, directory: Path) -> None:

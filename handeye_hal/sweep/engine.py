@@ -27,7 +27,7 @@ from typing import Any
 from handeye_hal.errors import ConfigError, HandeyeError, MissingDependencyError
 from handeye_hal.sweep.spec import Point, SweepSpec
 
-__all__ = ["point_status", "run_point", "run_sweep", "sweep_client"]
+__all__ = ["map_tasks", "point_status", "run_point", "run_sweep", "sweep_client"]
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +68,26 @@ def sweep_client(scheduler: str | None = None, workers: int | None = None) -> It
                                   silence_logs=logging.ERROR) as cluster, \
             distributed.Client(cluster) as client:
         yield client
+
+
+def map_tasks(function: Callable[..., Any], items: Sequence[Any], client: Any, *,
+              progress: bool = True, desc: str = "tasks") -> list[Any]:
+    """``[function(*item) for item in items]`` on the cluster of ``client``, in order.
+
+    For studies that are not scenario runs (the optimisers' table, network sizing); a task
+    whose worker dies is retried once.
+    """
+    from tqdm import tqdm
+
+    distributed = _distributed()
+    futures = {client.submit(function, *item, pure=False, retries=1): i
+               for i, item in enumerate(items)}
+    out: list[Any] = [None] * len(items)
+    with tqdm(total=len(items), desc=desc, disable=not progress, leave=False) as bar:
+        for future in distributed.as_completed(futures):
+            out[futures[future]] = future.result()
+            bar.update(1)
+    return out
 
 
 def point_status(directory: Path, config_hash: str) -> str | None:

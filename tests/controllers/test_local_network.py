@@ -62,7 +62,7 @@ def test_saved_state_reloads_to_identical_outputs(tmp_path):
 
 def test_background_learning_runs_beside_the_loop():
     plant = FakeArmPlant(joints=1, valves=True, supply=6e5)
-    controller = LocalNetworkController(plant.devices.describe(0.02), learning="background")
+    controller = LocalNetworkController(plant.devices.describe(0.02), learning="thread")
     controller.reset(np.random.default_rng(0))
     try:
         for obs, ref in observations(60):

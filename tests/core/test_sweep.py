@@ -51,9 +51,9 @@ def test_bad_sweep_files_are_refused(tmp_path):
         load_sweep(sweep_file(tmp_path, "sedes = [1]\n"))
     with pytest.raises(ConfigError, match="seeds"):
         load_sweep(sweep_file(tmp_path, "seeds = [-1]\n"))
-    with pytest.raises(ConfigError, match="grid.plant.joints"):
+    with pytest.raises(ConfigError, match=r"grid\.plant\.joints"):
         load_sweep(sweep_file(tmp_path, '[grid]\n"plant.joints" = []\n'))
-    with pytest.raises(ConfigError, match="plant.joints: expected an integer"):
+    with pytest.raises(ConfigError, match=r"plant\.joints: expected an integer"):
         load_sweep(sweep_file(tmp_path, '[grid]\n"plant.joints" = ["two"]\n')).points()
 
 

@@ -34,12 +34,7 @@ from typing import Literal
 import numpy as np
 
 from handeye_controllers.camera_input import BLOB_FEATURES, FrameAfterRest, Seen
-from handeye_controllers.learning.learner import (
-    BackgroundLearner,
-    InlineLearner,
-    Learner,
-    best_learner,
-)
+from handeye_controllers.learning.learner import LEARNERS, Learner, best_learner
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.storage import load_arrays, save_arrays
@@ -104,7 +99,9 @@ class EyeInHandController(Controller, LearnedState):
         any number of new imperfect ones. The seeded null-samples age out too.
     evaluations_per_sample : int
         Training evaluations after each new sample.
-    learning : "inline" or "background"
+    learning : "inline", "thread", "process" or "frozen"
+        Where the learners train: in the tick (deterministic), in a thread, in a process
+        of their own (real-time runs), or not at all (a learned state, unchanged).
     exploration : float
         Standard deviation of random joint rotations added while few samples exist [rad];
         fades as exp(−samples/exploration_samples).
@@ -124,7 +121,7 @@ class EyeInHandController(Controller, LearnedState):
                  tolerance: float = 8.0, area_tolerance: float = 0.05, perfect: float = 2.0,
                  combine_moves: bool = True, max_age: int = 0,
                  evaluations_per_sample: int = 100,
-                 learning: Literal["inline", "background"] = "inline",
+                 learning: Literal["inline", "thread", "process", "frozen"] = "inline",
                  exploration: Radians = 0.06, exploration_samples: float = 400.0,
                  max_step: Radians = 1.0, perceiver: str = "object") -> None:
         super().__init__(rig)
@@ -169,7 +166,7 @@ class EyeInHandController(Controller, LearnedState):
         self._rng = rng
         if not self._learners:
             weights = self.network.initial_weights(rng, scale=0.3)
-            kind = InlineLearner if self.learning == "inline" else BackgroundLearner
+            kind = LEARNERS[self.learning]
             # the bins span the inputs' expected values (thesis 4.2.2): ±1 for the image
             # error, the joint ranges for θ2 and θ3
             limits = self.rig.joint_limits

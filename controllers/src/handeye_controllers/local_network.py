@@ -36,12 +36,7 @@ from typing import Literal
 import numpy as np
 
 from handeye_controllers.learning.derivatives import PolynomialDerivatives, fit_derivatives
-from handeye_controllers.learning.learner import (
-    BackgroundLearner,
-    InlineLearner,
-    Learner,
-    best_learner,
-)
+from handeye_controllers.learning.learner import LEARNERS, Learner, best_learner
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.storage import load_arrays, save_arrays
@@ -81,9 +76,11 @@ class LocalNetworkController(Controller, LearnedState):
         p1 + p2 held for every joint [Pa].
     method : str
         Minimiser of the learning core (``"cg"``: Polak-Ribière with Powell restarts).
-    learning : "inline" or "background"
+    learning : "inline", "thread", "process" or "frozen"
         ``inline`` trains a bounded round in every tick (deterministic; for simulated
-        runs); ``background`` trains in threads beside the loop (for real-time runs).
+        runs); ``thread`` trains in threads beside the loop; ``process`` in processes of
+        their own (for real-time runs: the tick shares neither time nor the interpreter
+        lock with learning); ``frozen`` never trains (a learned state, unchanged).
     evaluations_per_round : int
         Error-and-gradient evaluations per training round.
     granularity : tuple of int
@@ -126,7 +123,7 @@ class LocalNetworkController(Controller, LearnedState):
         hidden: int = 15,
         total_pressure: Pascals = 4.4e5,
         method: str = "cg",
-        learning: Literal["inline", "background"] = "inline",
+        learning: Literal["inline", "thread", "process", "frozen"] = "inline",
         evaluations_per_round: int = 40,
         granularity: tuple[int, ...] = (6,),
         replace: Literal["newer", "better"] = "newer",
@@ -213,7 +210,7 @@ class LocalNetworkController(Controller, LearnedState):
             memory = HypercubeBins(low=[-1.0] * N_INPUTS, high=[1.0] * N_INPUTS,
                                    granularity=cells, n_outputs=1, replace=self.replace,
                                    max_age=span)
-            kind = InlineLearner if self.learning == "inline" else BackgroundLearner
+            kind = LEARNERS[self.learning]
             learners.append(kind(self.network, memory, weights, method=self.method,
                                  evaluations_per_round=self.evaluations_per_round,
                                  weight_decay=self.weight_decay))

@@ -9,6 +9,12 @@ to the learner, weights flow back, and the control tick never waits for learning
 - :class:`InlineLearner` does one bounded round of training inside ``weights()``. It is
   deterministic (same seed, same run), which simulated experiments need, at the price of
   a bounded cost in the tick.
+- :class:`ProcessLearner` trains in a process of its own (``lummel``), so it shares
+  neither the tick's time nor its interpreter lock; for real-time runs on several cores.
+- :class:`FrozenLearner` never trains: to run a learned state unchanged.
+
+``LEARNERS`` maps the controllers' ``learning`` parameter (``"inline"``, ``"thread"``,
+``"process"``, ``"frozen"``) to these classes.
 
 Several learners (e.g. over bins of different granularity) can feed one controller:
 :func:`best_learner` picks the one whose weights fit the newest samples best.
@@ -27,7 +33,8 @@ from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.optimizers import minimize
 from handeye_hal.arrays import FloatArray
 
-__all__ = ["BackgroundLearner", "InlineLearner", "Learner", "best_learner"]
+__all__ = ["BackgroundLearner", "FrozenLearner", "InlineLearner", "LEARNERS", "Learner",
+           "ProcessLearner", "best_learner"]
 
 log = logging.getLogger(__name__)
 
@@ -158,3 +165,119 @@ class BackgroundLearner(Learner):
 def best_learner(learners: Sequence[Learner], x: FloatArray, y: FloatArray) -> Learner:
     """The learner whose weights fit the samples (x, y) best (e.g. the newest ones)."""
     return min(learners, key=lambda learner: learner.fit_error(x, y))
+
+
+class ProcessLearner(Learner):
+    """Trains in a process of its own (the thesis's ``lummel``, 4.2.4): the control tick
+    never waits for learning, nor shares an interpreter lock with it.
+
+    Samples go to the learner process as they come (framed float64 on its standard input,
+    :mod:`~handeye_controllers.learning.frames`; nothing is pickled); after each round it
+    sends its newest weights back, which a reader thread swaps in, so :meth:`weights`
+    never blocks. The memory here mirrors the learner's (the same samples go into both), so
+    what was learned can be saved from this side. :meth:`close` stops the process; it also
+    stops on its own when this process ends, however it ends (its input closes).
+    """
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+        import subprocess
+        import sys
+
+        from handeye_controllers.learning.frames import write_array, write_json
+
+        # its own session: a Ctrl-C at the terminal reaches the controller, which then
+        # stops the learner in order, and not the learner in the middle of a round
+        self._process = subprocess.Popen(
+            [sys.executable, "-m", "handeye_controllers.learning.lummel"],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            start_new_session=True)
+        assert self._process.stdin is not None
+        self._lock = threading.Lock()  # one writer of frames at a time
+        network = self.network
+        write_json(self._process.stdin, {
+            "network": [network.n_inputs, network.n_hidden, network.n_outputs,
+                        network.activation],
+            "memory": self.memory.spec(), "method": self.method,
+            "evaluations_per_round": self.evaluations_per_round,
+            "min_samples": self.min_samples, "weight_decay": self.weight_decay})
+        write_array(self._process.stdin, b"W", self._published)
+        self._reader = threading.Thread(target=self._receive, name="handeye-lummel-reader",
+                                        daemon=True)
+        self._reader.start()
+
+    def _receive(self) -> None:
+        from handeye_controllers.learning.frames import FrameError, read_frame
+
+        stream = self._process.stdout
+        assert stream is not None
+        n = self.network.n_weights
+        try:
+            while (frame := read_frame(stream)) is not None:
+                kind, data = frame
+                if kind != "W" or data.size != n + 1:
+                    raise FrameError(f"expected weights of {n + 1} values, got {kind!r}")
+                if np.all(np.isfinite(data)):
+                    self.last_error = float(data[0])
+                    self._published = data[1:]  # one reference swap
+                    self.rounds += 1
+        except (FrameError, OSError, ValueError) as exc:
+            log.warning("the learner process sent something unreadable (%s); keeping its "
+                        "last weights", exc)
+
+    def add(self, x: FloatArray, y: FloatArray, quality: float = 0.0) -> bool:
+        from handeye_controllers.learning.frames import write_array
+
+        stored = self.memory.add(x, y, quality)
+        stdin = self._process.stdin
+        if stdin is None or stdin.closed:
+            return stored
+        try:
+            with self._lock:
+                write_array(stdin, b"S", np.r_[quality, np.ravel(x), np.ravel(y)])
+        except (BrokenPipeError, OSError):
+            if self._process.poll() is not None:
+                log.warning("the learner process ended (exit %s): %s; the controller "
+                            "goes on with its last weights", self._process.returncode,
+                            self._stderr_tail())
+                stdin.close()
+        return stored
+
+    def _stderr_tail(self) -> str:
+        if self._process.stderr is None:
+            return ""
+        try:
+            return self._process.stderr.read(2000).decode(errors="replace").strip()
+        except OSError:
+            return ""
+
+    def close(self) -> None:
+        from handeye_controllers.learning.frames import write_stop
+
+        process = self._process
+        if process.poll() is None:
+            try:
+                with self._lock:
+                    assert process.stdin is not None
+                    write_stop(process.stdin)
+                    process.stdin.close()
+            except (BrokenPipeError, OSError, ValueError):
+                pass
+            try:
+                process.wait(timeout=5.0)
+            except Exception:  # it does not stop: it must not outlive the run
+                process.kill()
+                process.wait(timeout=5.0)
+        self._reader.join(timeout=5.0)
+        for stream in (process.stdin, process.stdout, process.stderr):
+            if stream is not None and not stream.closed:
+                stream.close()
+
+
+class FrozenLearner(Learner):
+    """Never trains: the weights stay as they were given or loaded (samples are kept)."""
+
+
+LEARNERS: dict[str, type[Learner]] = {"inline": InlineLearner, "thread": BackgroundLearner,
+                                      "process": ProcessLearner, "frozen": FrozenLearner}
+"""The learner of each value of a controller's ``learning`` parameter."""

@@ -9,13 +9,13 @@ from __future__ import annotations
 import threading
 from collections import deque
 from collections.abc import Sequence
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
 
-__all__ = ["FifoMemory", "HypercubeBins", "SampleMemory"]
+__all__ = ["FifoMemory", "HypercubeBins", "SampleMemory", "memory_from_spec"]
 
 
 class SampleMemory:
@@ -36,6 +36,22 @@ class SampleMemory:
 
     def __len__(self) -> int:
         raise NotImplementedError
+
+    def spec(self) -> dict[str, Any]:
+        """The memory's configuration as plain JSON data (:func:`memory_from_spec`)."""
+        raise NotImplementedError
+
+
+def memory_from_spec(spec: dict[str, Any]) -> SampleMemory:
+    """An empty memory of the configuration ``spec`` (from :meth:`SampleMemory.spec`)."""
+    kind = spec.get("kind")
+    if kind == "fifo":
+        return FifoMemory(int(spec["n_inputs"]), int(spec["n_outputs"]), int(spec["capacity"]))
+    if kind == "hypercube":
+        return HypercubeBins(spec["low"], spec["high"], spec["granularity"],
+                             int(spec["n_outputs"]), replace=spec["replace"],
+                             max_age=int(spec["max_age"]))
+    raise ValueError(f"unknown memory kind {kind!r}")
 
 
 def _checked(x: FloatArray, y: FloatArray, n_in: int, n_out: int) -> tuple[FloatArray,
@@ -75,6 +91,10 @@ class FifoMemory(SampleMemory):
 
     def __len__(self) -> int:
         return len(self._samples)
+
+    def spec(self) -> dict[str, Any]:
+        return {"kind": "fifo", "n_inputs": self.n_inputs, "n_outputs": self.n_outputs,
+                "capacity": self.capacity}
 
 
 class HypercubeBins(SampleMemory):
@@ -174,3 +194,8 @@ class HypercubeBins(SampleMemory):
 
     def __len__(self) -> int:
         return len(self._cells)
+
+    def spec(self) -> dict[str, Any]:
+        return {"kind": "hypercube", "low": self.low.tolist(), "high": self.high.tolist(),
+                "granularity": self.granularity.tolist(), "n_outputs": self.n_outputs,
+                "replace": self.replace, "max_age": self.max_age}
