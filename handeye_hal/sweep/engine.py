@@ -8,8 +8,7 @@ worker died is retried once (Dask ``retries=1``) after its partial directory is 
 aside into ``<out>/attempts/`` (nothing is deleted).
 
 The embedded cluster (:func:`sweep_client` without an address) has one worker process
-per core, each with one thread, bound to 127.0.0.1 (its dashboard too, when bokeh is
-installed).
+per core, each with one thread, bound to 127.0.0.1 (its HTTP server and dashboard too).
 """
 
 from __future__ import annotations
@@ -57,14 +56,11 @@ def sweep_client(scheduler: str | None = None, workers: int | None = None) -> It
         finally:
             client.close()
         return
-    try:
-        import bokeh  # noqa: F401 - only to know whether a dashboard can be served
-        dashboard: str | None = "127.0.0.1:0"
-    except ModuleNotFoundError:
-        dashboard = None
     n = workers or os.cpu_count() or 1
+    # the scheduler's HTTP server (the dashboard, when bokeh is installed) on a free port
+    # of the loopback interface only, as the scheduler and the workers
     with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=dashboard,
+                                  host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                   silence_logs=logging.ERROR) as cluster, \
             distributed.Client(cluster) as client:
         yield client

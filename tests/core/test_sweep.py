@@ -1,5 +1,6 @@
 """Sweeps: points from a sweep file, runs on Dask, resumption, failures, lost workers."""
 
+import contextlib
 import csv
 import json
 import os
@@ -115,7 +116,7 @@ def test_a_killed_worker_loses_no_finished_run_and_the_sweep_completes(tmp_path)
 
         killer = threading.Thread(target=kill_one_after_the_first_run, daemon=True)
         killer.start()
-        results = run_sweep(spec, lambda: _same(client), progress=False,
+        results = run_sweep(spec, lambda: contextlib.nullcontext(client), progress=False,
                             on_result=lambda p, r: finished.append(p.name))
     assert [r["status"] for _, r in results] == ["completed"] * 4
     first = tmp_path / "out" / "runs" / finished[0]
@@ -124,19 +125,6 @@ def test_a_killed_worker_loses_no_finished_run_and_the_sweep_completes(tmp_path)
     attempts = list((tmp_path / "out" / "attempts").iterdir())
     assert len(attempts) == 1
     assert json.loads((attempts[0] / "manifest.json").read_text())["status"] == "running"
-
-
-class _same:
-    """A context manager that hands over an open client and leaves it open."""
-
-    def __init__(self, client):
-        self.client = client
-
-    def __enter__(self):
-        return self.client
-
-    def __exit__(self, *exc):
-        return False
 
 
 @pytest.mark.slow

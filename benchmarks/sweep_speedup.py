@@ -1,0 +1,71 @@
+"""Speed-up of ``handeye sweep`` with 1 and 2 local workers, and its per-run overhead.
+
+The same runs (the SoftArm PID scenario, a few seconds each) three ways in one process's
+session: in a plain loop of ``run_scenario``; as a sweep on an embedded cluster of one
+worker; and of two. Prints the speed-up of two workers over one (target ≥ 1.8× on two
+cores) and the engine's overhead per run against the plain loop (target ≤ 5 %).
+
+    python benchmarks/sweep_speedup.py            # 8 runs of 30 s simulated
+    python benchmarks/sweep_speedup.py --short    # 2 runs of 2 s (CI: correctness only)
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import time
+from pathlib import Path
+from tempfile import TemporaryDirectory
+
+from handeye_hal.runner import run_scenario
+from handeye_hal.scenario import load_scenario
+from handeye_hal.sweep.engine import run_sweep, sweep_client
+from handeye_hal.sweep.spec import load_sweep
+
+SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "softarm-sine-pid.toml"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--short", action="store_true")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args()
+    runs, duration = (2, 2.0) if args.short else (8, 30.0)
+    seeds = list(range(1, runs + 1))
+    settings = [f"duration={duration}", "recording.plots=false"]
+    figures: dict[str, float] = {}
+    with TemporaryDirectory() as work:
+        start = time.perf_counter()
+        for seed in seeds:
+            run_scenario(load_scenario(SCENARIO, settings, seed=seed),
+                         Path(work) / "loop" / str(seed), progress=False)
+        figures["loop_s"] = time.perf_counter() - start
+        sweep_file = Path(work) / "sweep.toml"
+        sweep_file.write_text(f'scenario = "{SCENARIO}"\nseeds = {seeds}\n[set]\n'
+                              f'"duration" = {duration}\n"recording.plots" = false\n')
+        for workers in (1, 2):
+            spec = load_sweep(sweep_file, out=Path(work) / f"sweep{workers}")
+            with sweep_client(workers=workers) as client:  # cluster start not counted
+                start = time.perf_counter()
+                results = run_sweep(spec, lambda c=client: contextlib.nullcontext(c),
+                                    progress=False)
+                figures[f"sweep_{workers}_workers_s"] = time.perf_counter() - start
+            if any(row["status"] != "completed" for _, row in results):
+                raise SystemExit(f"a run of the {workers}-worker sweep failed: {results}")
+    figures["speedup_2_over_1"] = figures["sweep_1_workers_s"] / figures["sweep_2_workers_s"]
+    figures["overhead_per_run"] = figures["sweep_1_workers_s"] / figures["loop_s"] - 1.0
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return
+    print(f"{runs} runs of {duration:g} s simulated" + (" (short run: not a measurement)"
+                                                       if args.short else ""))
+    print(f"  plain loop {figures['loop_s']:7.2f} s;  sweep, 1 worker "
+          f"{figures['sweep_1_workers_s']:7.2f} s;  2 workers "
+          f"{figures['sweep_2_workers_s']:7.2f} s")
+    print(f"  speed-up of 2 workers over 1: {figures['speedup_2_over_1']:.2f}x;  engine "
+          f"overhead per run against the loop: {100 * figures['overhead_per_run']:+.1f} %")
+
+
+if __name__ == "__main__":
+    main()
