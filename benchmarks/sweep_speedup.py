@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import json
 import time
 from pathlib import Path
@@ -48,7 +49,7 @@ def main() -> None:
             spec = load_sweep(sweep_file, out=Path(work) / f"sweep{workers}")
             with sweep_client(workers=workers) as client:  # cluster start not counted
                 start = time.perf_counter()
-                results = run_sweep(spec, lambda c=client: contextlib.nullcontext(c),
+                results = run_sweep(spec, functools.partial(contextlib.nullcontext, client),
                                     progress=False)
                 figures[f"sweep_{workers}_workers_s"] = time.perf_counter() - start
             if any(row["status"] != "completed" for _, row in results):

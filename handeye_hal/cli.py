@@ -44,6 +44,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         out = Path(args.out)
     learned = None if args.learned is None else Path(args.learned)
+    args.run_directory = out  # where a crash report goes
     result = run_scenario(scenario, out, realtime=True if args.realtime else None,
                           progress=not args.no_progress, learned=learned)
     print(f"{result.status}: {result.ticks} ticks, {result.sim_time:.3f} s simulated in "
@@ -53,7 +54,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"{saved})")
     if result.metrics:
         print(json.dumps(result.metrics, indent=2))
-    return 0 if result.status == "completed" else 130
+    return {"completed": 0, "interrupted": 130, "terminated": 143}.get(result.status, 2)
 
 
 def _cmd_metrics(args: argparse.Namespace) -> int:
@@ -84,6 +85,27 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         if row.get("status") != "completed":
             print(f"  {point.name}: {row.get('status')} {row.get('error', '')}")
     return 0 if done == len(results) else 1
+
+
+def _cmd_check_run(args: argparse.Namespace) -> int:
+    from handeye_hal.runcheck import check_run
+
+    result = check_run(args.run)
+    print("\n".join(result.lines()))
+    return 0 if result.state == "completed" and result.consistent else 1
+
+
+def _cmd_list_runs(args: argparse.Namespace) -> int:
+    from handeye_hal.runcheck import check_run, find_runs
+
+    for directory in find_runs(args.root):
+        try:
+            result = check_run(directory)
+        except HandeyeError as exc:
+            print(f"{'unreadable':12s} {directory}  ({exc})")
+            continue
+        print(f"{result.state:12s} {result.rows:8d} rows  {result.scenario:28s} {directory}")
+    return 0
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
@@ -170,6 +192,21 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     sweep.set_defaults(func=_cmd_sweep)
 
+    check_run = sub.add_parser("check-run", help="say what became of a run directory",
+                               description="Report a run directory's status (a run left "
+                                           "'running' by a process that is gone: killed), "
+                                           "its log rows against its ticks, its metrics "
+                                           "and learned state. Exit 1 unless completed.")
+    check_run.add_argument("run", type=Path, help="run directory")
+    check_run.set_defaults(func=_cmd_check_run)
+    list_runs = sub.add_parser("list-runs", help="list the run directories under a directory",
+                               description="List every run directory under ROOT with its "
+                                           "status (killed runs told apart), rows and "
+                                           "scenario.")
+    list_runs.add_argument("root", type=Path, nargs="?", default=Path("runs"),
+                           help="where to look (default runs/)")
+    list_runs.set_defaults(func=_cmd_list_runs)
+
     lst = sub.add_parser("list", help="list registered plug-ins by kind",
                          description="List every registered plug-in with its distribution.")
     lst.set_defaults(func=_cmd_list)
@@ -195,6 +232,27 @@ def _quiet_console(record: logging.LogRecord) -> bool:
     return record.name.startswith("handeye") and not getattr(record, "reported", False)
 
 
+def _crash_report(exc: BaseException, run_directory: Path | None) -> Path:
+    """Write the traceback and versions into the run directory, or a temporary file."""
+    import platform
+    import tempfile
+    import traceback
+
+    stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    text = (f"handeye-hal {__version__}, Python {platform.python_version()} on "
+            f"{platform.platform()}\ncommand: {' '.join(sys.argv)}\n\n"
+            + "".join(traceback.format_exception(exc)))
+    for directory in ([Path(run_directory)] if run_directory else []) + [
+            Path(tempfile.gettempdir())]:
+        path = directory / f"handeye-crash-{stamp}-{os.getpid()}.txt"
+        try:
+            path.write_text(text, encoding="utf-8")
+            return path
+        except OSError:
+            continue
+    return Path("(the crash report could not be written)")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -214,15 +272,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = str(exc).replace("\n", " ")
         print(f"handeye: error: {message}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("handeye: interrupted", file=sys.stderr)
-        return 130
     except BrokenPipeError:
         # the reader of our output went away (`handeye run ... | head`): not an error of
         # ours; point stdout at /dev/null so the interpreter's final flush stays quiet
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    except OSError as exc:  # the file system or the OS refused (a full disk, permissions)
+        if args.debug:
+            raise
+        where = f" ({exc.filename})" if exc.filename else ""
+        print(f"handeye: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("handeye: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: one line here, the whole story in a crash report
+        if args.debug:
+            raise
+        report = _crash_report(exc, getattr(args, "run_directory", None))
+        print(f"handeye: internal error: {type(exc).__name__}: {str(exc)[:200]}; a crash "
+              f"report is in {report} (please attach it to a bug report)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -31,9 +31,13 @@ def apply_overrides(raw: Mapping[str, Any], overrides: Sequence[str]) -> dict[st
         key, sep, text = item.partition("=")
         if not sep or not key.strip():
             raise ConfigError(f"override {item!r} is not of the form dotted.key=value")
+        if any(c in text for c in "\n\r\x00"):
+            raise ConfigError(f"the value of the override {key.strip()!r} holds a line break "
+                              "or NUL; give one value per --set")
         try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
+            parsed = tomllib.loads(f"v = {text}")
+            value = parsed["v"] if list(parsed) == ["v"] else text
+        except (tomllib.TOMLDecodeError, RecursionError):
             value = text
         parts = key.strip().split(".")
         node: Any = data

@@ -83,13 +83,13 @@ def bind_parameters(
             hint = f"; did you mean {close[0]!r}?" if close else ""
             accepted = ", ".join(specs) or "none"
             raise ConfigError(f"unknown key{hint} (accepted: {accepted})", path=f"{path}.{key}")
+        annotation = hints.get(name, Any)
+        if factor is not None:
+            _check_suffix(name, key, unit, declared_unit(annotation), path)
         if name in bound:
             raise ConfigError(
                 f"given twice, as {source[name]!r} and {key!r}; keep one", path=f"{path}.{key}"
             )
-        annotation = hints.get(name, Any)
-        if factor is not None:
-            _check_suffix(name, key, unit, declared_unit(annotation), path)
         converted = coerce(value, annotation, f"{path}.{key}")
         if factor is not None:
             converted = _scale(converted, factor, f"{path}.{key}")

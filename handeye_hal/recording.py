@@ -18,23 +18,28 @@ and it loads in one call, ``pandas.read_csv(path)`` or
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import datetime as _dt
+import errno
 import importlib.metadata
+import io
 import json
 import logging
 import math
+import os
 import platform
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import tomli_w
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
+from handeye_hal.manifest import Manifest
 from handeye_hal.runlog import RunLog
 from handeye_hal.signals import Signal, SignalError
 
@@ -116,11 +121,10 @@ class RunRecorder:
     ) -> None:
         self.directory = Path(directory)
         self.flush_interval = flush_interval
-        self._manifest: dict[str, Any] = {
+        fields: dict[str, Any] = {
             "scenario": config.get("name", ""),
             "status": "running",
             "seed": seed,
-            "started": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             "python": platform.python_version(),
             "platform": platform.platform(),
             "packages": package_versions(),
@@ -129,27 +133,31 @@ class RunRecorder:
         self._slices: dict[str, tuple[int, int]] = {}
         self._width = 0
         self._data: list[FloatArray] = []
-        self._csv_handle: IO[str] | None = None
-        self._writer: Any = None
+        self._log_file: _RowFile | None = None
         self._last_flush = time.monotonic()
         self._log_handler: logging.Handler | None = None
         self._saved_levels: dict[str, int] = {}
         self._start_wall = time.perf_counter()
 
-        if (self.directory / "manifest.json").exists():
-            raise ConfigError(
-                f"run directory {str(self.directory)!r} already holds a run; "
-                "choose another --out or delete it"
-            )
-        self.directory.mkdir(parents=True, exist_ok=True)
-        (self.directory / "config.toml").write_text(tomli_w.dumps(_toml_ready(config)))
-        self._write_manifest()
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create the run directory {str(self.directory)!r}: "
+                              f"{exc.strerror}; choose another --out") from exc
+        self.manifest = Manifest(self.directory, fields)  # claims the directory, or raises
+        try:
+            (self.directory / "config.toml").write_text(tomli_w.dumps(_toml_ready(config)),
+                                                        encoding="utf-8")
+        except OSError as exc:
+            raise ConfigError(f"cannot write to the run directory {str(self.directory)!r}: "
+                              f"{exc.strerror}") from exc
         self._attach_log()
 
     @property
     def wall_time(self) -> float:
         """Wall time since the recorder was created [s], frozen when it is closed."""
-        return float(self._manifest.get("wall_time", time.perf_counter() - self._start_wall))
+        return float(self.manifest.fields.get("wall_time",
+                                              time.perf_counter() - self._start_wall))
 
     @property
     def signals(self) -> tuple[Signal, ...]:
@@ -175,15 +183,16 @@ class RunRecorder:
             offset += signal.size
         self._width = offset
         columns = [c for s in signals for c in s.columns()]
-        self._csv_handle = (self.directory / "log.csv").open("w", newline="", encoding="utf-8")
-        self._writer = csv.writer(self._csv_handle)
-        self._writer.writerow(columns)
+        header = io.StringIO()
+        csv.writer(header, lineterminator="\n").writerow(columns)
+        self._log_file = _RowFile(self.directory / "log.csv")
+        self._log_file.write(header.getvalue())
         described = {"format": LOG_FORMAT, "signals": [s.to_json() for s in signals]}
         (self.directory / "log.columns.json").write_text(json.dumps(described, indent=2) + "\n")
 
     def append(self, values: Mapping[str, FloatArray]) -> None:
         """Add one tick: a value of its declared shape for every declared signal."""
-        if self._writer is None:
+        if self._log_file is None:
             raise SignalError("append() before start(): declare the signals first")
         row = np.full(self._width, math.nan)
         for name, value in values.items():
@@ -192,14 +201,15 @@ class RunRecorder:
             except KeyError:
                 raise SignalError(f"log row has an undeclared signal {name!r}") from None
             row[start:stop] = np.ravel(value)
+        self._log_file.write(",".join(map(_fmt, row)) + "\n")  # or raise, writing nothing
         self._data.append(row)
-        self._writer.writerow([_fmt(v) for v in row])
         if time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
 
     def flush(self) -> None:
-        if self._csv_handle is not None:
-            self._csv_handle.flush()
+        """Ask the OS to put the log on the disk (every row is in the OS's hands already)."""
+        if self._log_file is not None:
+            self._log_file.sync()
         self._last_flush = time.monotonic()
 
     def log(self) -> RunLog:
@@ -208,18 +218,21 @@ class RunRecorder:
         return RunLog(self._signals, table)
 
     def update_manifest(self, **fields: Any) -> None:
-        self._manifest.update(fields)
-        self._write_manifest()
+        self.manifest.update(**fields)
 
     def write_metrics(self, metrics: Mapping[str, float]) -> None:
         clean = {k: (float(v) if math.isfinite(float(v)) else None) for k, v in metrics.items()}
         (self.directory / "metrics.json").write_text(json.dumps(clean, indent=2) + "\n")
 
     def close(self, status: str, **fields: Any) -> None:
-        """Flush everything and write the final manifest; idempotent."""
-        if self._csv_handle is not None:
-            self._csv_handle.close()
-            self._csv_handle = None
+        """Flush everything and write the final manifest; idempotent.
+
+        The manifest is written even when the log cannot be (a full disk): it then says
+        so in ``log_error``.
+        """
+        if self._log_file is not None:
+            self._log_file.close()
+            self._log_file = None
         fields.setdefault("wall_time", time.perf_counter() - self._start_wall)
         fields["finished"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
         self.update_manifest(status=status, **fields)
@@ -230,14 +243,8 @@ class RunRecorder:
             self._log_handler.close()
             self._log_handler = None
 
-    def _write_manifest(self) -> None:
-        path = self.directory / "manifest.json"
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(self._manifest, indent=2) + "\n")
-        tmp.replace(path)  # atomic: a crash never leaves half a manifest
-
     def _attach_log(self) -> None:
-        handler = logging.FileHandler(self.directory / "run.log", encoding="utf-8")
+        handler = _QuietFileHandler(self.directory / "run.log", encoding="utf-8")
         handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
         handler.setLevel(logging.INFO)
         logging.getLogger().addHandler(handler)
@@ -249,6 +256,48 @@ class RunRecorder:
             if logger.getEffectiveLevel() > logging.INFO:
                 logger.setLevel(logging.INFO)
         self._log_handler = handler
+
+
+class _RowFile:
+    """``log.csv``, one ``os.write`` per row: a row reaches the OS at once, whole or not at
+    all (a write cut short by a full disk is truncated away and raises), so the file holds
+    exactly the rows the run recorded, also when the process is killed."""
+
+    def __init__(self, path: Path) -> None:
+        self._path = str(path)
+        self._fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._offset = 0
+
+    def write(self, text: str) -> None:
+        data = text.encode("utf-8")
+        try:
+            written = os.write(self._fd, data)
+            if written < len(data):
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), self._path)
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                os.ftruncate(self._fd, self._offset)
+                os.lseek(self._fd, self._offset, os.SEEK_SET)
+            if exc.filename is None:
+                raise OSError(exc.errno, exc.strerror, self._path) from exc
+            raise
+        self._offset += written
+
+    def sync(self) -> None:
+        with contextlib.suppress(OSError):
+            os.fsync(self._fd)
+
+    def close(self) -> None:
+        self.sync()
+        os.close(self._fd)
+
+
+class _QuietFileHandler(logging.FileHandler):
+    """``run.log``: a record that cannot be written (a full disk) is dropped, not printed
+    with a traceback; the run's own error reaches the manifest and the console."""
+
+    def handleError(self, record: logging.LogRecord) -> None:
+        self.dropped = getattr(self, "dropped", 0) + 1
 
 
 def _fmt(value: float) -> str:

@@ -109,7 +109,10 @@ def build(scenario: Scenario, *, registry: Registry | None = None,
         opened.append(controller)
         controller.reset(np.random.default_rng(streams["controller"]))
         task = construct(scenario.task, "task", registry)
-        task.reset(description, np.random.default_rng(streams["task"]), plant, perception)
+        try:
+            task.reset(description, np.random.default_rng(streams["task"]), plant, perception)
+        except ConfigError as exc:  # a parameter that does not fit this rig
+            raise exc.at("task") from exc
     except BaseException:
         for device in devices.present().values():
             device.close()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import sys
+import threading
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,8 +20,8 @@ import numpy as np
 from tqdm import tqdm
 
 from handeye_hal.clock import Clock, RealTimeClock, SimulatedClock
-from handeye_hal.controller import Controller, LearnedState
-from handeye_hal.errors import ConfigError
+from handeye_hal.controller import LearnedState
+from handeye_hal.learned import load_learned, save_learned
 from handeye_hal.loop import declared_signals, run_ticks
 from handeye_hal.plant import Steppable
 from handeye_hal.plotting import plot_standard
@@ -30,6 +31,7 @@ from handeye_hal.rig import Rig, build, plant_seed
 from handeye_hal.runlog import RunLog
 from handeye_hal.scenario import Scenario
 from handeye_hal.signals import qualified
+from handeye_hal.stopping import Terminated, shielded, terminate_raises
 from handeye_hal.task import STANDARD_SIGNALS, Task
 
 __all__ = ["RunResult", "build", "plant_seed", "run_scenario", "score"]
@@ -45,7 +47,8 @@ class RunResult:
     ----------
     directory : Path
     status : str
-        ``"completed"``, ``"interrupted"`` or ``"failed"``.
+        ``"completed"``, ``"interrupted"`` (Ctrl-C), ``"terminated"`` (SIGTERM) or
+        ``"failed"``.
     metrics : dict of str to float
     ticks : int
         Ticks recorded in the log.
@@ -114,39 +117,41 @@ def run_scenario(
     status, error = "failed", None
     rig: Rig | None = None
     tick_times: list[float] = []
-    try:
-        rig = build(scenario, registry=registry, run_directory=directory)
-        if learned is not None:
-            _load_learned(rig.controller, Path(learned))
-            # config.toml alone no longer reproduces the run: say where it started from
-            recorder.update_manifest(learned_from=str(Path(learned).resolve()))
-        recorder.start(declared_signals(rig, bool(scenario.events)))
-        steppables: list[Steppable] = [rig.plant] if rig.plant else []
-        steppables += [d for d in rig.drivers if isinstance(d, Steppable)]
-        with _progress(scenario, progress) as bar:
-            clock.start()
-            for _ in run_ticks(rig, recorder, steppables, clock, scenario.period,
-                               scenario.n_ticks, scenario.events, tick_times):
-                bar.update(1)
-        status = "completed"
-    except KeyboardInterrupt:
-        status = "interrupted"
-        log.warning("interrupted after %d ticks; everything recorded so far is kept",
-                    recorder.rows)
-    except Exception as exc:
-        error = f"{type(exc).__name__}: {exc}"
-        # run.log keeps it; the CLI reports it once, as its one-line error
-        log.error("run failed after %d ticks: %s", recorder.rows, error,
-                  extra={"reported": True})
-        raise
-    finally:
-        metrics = _finish(recorder, rig, scenario, directory)
-        if rig is not None:
-            rig.close()
-        ticks = recorder.rows
-        recorder.close(status, ticks=ticks, sim_time=ticks * scenario.period,
-                       overruns=clock.overruns, realtime=realtime, error=error,
-                       metrics=metrics, tick_time=_tick_time(tick_times))
+    with terminate_raises():
+        try:
+            rig = build(scenario, registry=registry, run_directory=directory)
+            if learned is not None:
+                load_learned(rig.controller, Path(learned))
+                # config.toml alone no longer reproduces the run: say where it started from
+                recorder.update_manifest(learned_from=str(Path(learned).resolve()))
+            recorder.start(declared_signals(rig, bool(scenario.events)))
+            steppables: list[Steppable] = [rig.plant] if rig.plant else []
+            steppables += [d for d in rig.drivers if isinstance(d, Steppable)]
+            with _progress(scenario, progress) as bar:
+                clock.start()
+                for _ in run_ticks(rig, recorder, steppables, clock, scenario.period,
+                                   scenario.n_ticks, scenario.events, tick_times):
+                    bar.update(1)
+            status = "completed"
+        except (KeyboardInterrupt, Terminated) as exc:
+            status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "terminated"
+            log.warning("%s after %d ticks; everything recorded so far is kept", status,
+                        recorder.rows)
+        except Exception as exc:
+            error = f"{type(exc).__name__}: {exc}"
+            # run.log keeps it; the CLI reports it once, as its one-line error
+            log.error("run failed after %d ticks: %s", recorder.rows, error,
+                      extra={"reported": True})
+            raise
+        finally:
+            with shielded() as hurry:  # a second Ctrl-C must not lose the record
+                metrics = _finish(recorder, rig, scenario, directory, status, hurry)
+                if rig is not None:
+                    rig.close()
+                ticks = recorder.rows
+                recorder.close(status, ticks=ticks, sim_time=ticks * scenario.period,
+                               overruns=clock.overruns, realtime=realtime, error=error,
+                               metrics=metrics, tick_time=_tick_time(tick_times))
     return RunResult(directory, status, metrics, ticks, ticks * scenario.period,
                      recorder.wall_time, clock.overruns)
 
@@ -160,17 +165,6 @@ def _tick_time(times: list[float]) -> dict[str, float]:
             "max": float(values.max())}
 
 
-def _load_learned(controller: Controller, directory: Path) -> None:
-    if not isinstance(controller, LearnedState):
-        raise ConfigError(f"controller {type(controller).__name__} keeps no learned state, so "
-                          f"{str(directory)!r} cannot be loaded; leave out --learned")
-    if not (directory / "state.json").is_file():
-        raise ConfigError(f"no learned state in {str(directory)!r} (expected state.json and "
-                          "state.npz, as in the learned/ directory of a run)")
-    controller.load_learned(directory)
-    log.info("controller starts from the learned state in %s", directory)
-
-
 def score(task: Task, log_: RunLog) -> dict[str, float]:
     """The task's metrics of a log, reading only the signals the task may read."""
     own = {s.name for s in qualified("task", task.signals())}
@@ -178,32 +172,44 @@ def score(task: Task, log_: RunLog) -> dict[str, float]:
     return {k: float(v) for k, v in task.metrics(view).items()}
 
 
-def _finish(recorder: RunRecorder, rig: Rig | None, scenario: Scenario,
-            directory: Path) -> dict[str, float]:
-    recorder.flush()
+def _finish(recorder: RunRecorder, rig: Rig | None, scenario: Scenario, directory: Path,
+            status: str, hurry: threading.Event) -> dict[str, float]:
+    """Write what the run got to: learned state, metrics, plots. Never raises; with
+    ``hurry`` set (a second signal) the plots are left out. After a failure, what cannot
+    be written goes to run.log only: the console reports the failure itself, once."""
+    quiet = {"reported": True} if status == "failed" else {}
+    try:
+        recorder.flush()
+    except OSError as exc:
+        log.error("the log could not be flushed: %s", exc, extra=quiet)
     if rig is None:
         return {}
     if isinstance(rig.controller, LearnedState):
         try:
-            rig.controller.save_learned(directory / "learned")
+            save_learned(rig.controller, directory / "learned", status)
         except Exception as exc:  # the log and metrics matter more
-            log.warning("the learned state could not be saved: %s", exc)
+            log.warning("the learned state could not be saved: %s", exc, extra=quiet)
     run_log = recorder.log()
     metrics: dict[str, float] = {}
     if run_log.rows:
         try:
             metrics = score(rig.task, run_log)
         except Exception as exc:  # a short, interrupted log must not hide the run
-            log.warning("metrics could not be computed: %s", exc)
+            log.warning("metrics could not be computed: %s", exc, extra=quiet)
             recorder.update_manifest(metrics_error=f"{type(exc).__name__}: {exc}")
-    recorder.write_metrics(metrics)
-    if scenario.recording.plots and run_log.rows > 1:
+    try:
+        recorder.write_metrics(metrics)
+    except OSError as exc:
+        log.error("metrics.json could not be written: %s", exc, extra=quiet)
+    if hurry.is_set():
+        log.warning("asked again to stop: the plots are left out")
+    elif scenario.recording.plots and run_log.rows > 1:
         plots = directory / "plots"
         try:
             plot_standard(run_log, plots, scenario.name)
             rig.task.plot(run_log, plots)
         except Exception as exc:
-            log.warning("plotting failed: %s", exc)
+            log.warning("plotting failed: %s", exc, extra=quiet)
     return metrics
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -78,7 +79,8 @@ class RecordingConfig:
     plots : bool
         Write PNG plots at the end of the run.
     flush_interval : float
-        Longest time between writes of the log to disk [s of wall time].
+        Longest time between asking the OS to put the log on the disk (fsync) [s of wall
+        time]; every row reaches the OS as soon as it is recorded.
     """
 
     plots: bool = True
@@ -196,6 +198,7 @@ def _event(*, at: Seconds, set: dict[str, float]) -> None:
     """Schema of one ``[[events]]`` table: ``at`` [s] and a table of plant quantities."""
 
 
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
 _SECTIONS = ("plant", "drivers", "controller", "task", "recording", "events", "perception")
 
 
@@ -227,14 +230,25 @@ def load_scenario(
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read scenario {str(path)!r}: {exc.strerror}") from exc
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{path}: malformed TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start}); scenario files are "
+                          "UTF-8 TOML") from exc
+    raw = parse_toml(text, str(path))
     raw = apply_overrides(raw, overrides)
     if seed is not None:
         raw["seed"] = seed
     return parse_scenario(raw, source=path, registry=registry)
+
+
+def parse_toml(text: str, where: str) -> dict[str, Any]:
+    """TOML text as data; any problem is a :class:`ConfigError` naming ``where``."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{where}: malformed TOML: {exc}") from exc
+    except RecursionError:
+        raise ConfigError(f"{where}: tables or arrays nested too deeply for a scenario") \
+            from None
 
 
 def parse_scenario(
@@ -244,6 +258,10 @@ def parse_scenario(
     registry = registry or default_registry
     top = {k: v for k, v in raw.items() if k not in _SECTIONS}
     fields = bind_parameters(_top_level, top, path="scenario")
+    if not _NAME.match(fields["name"]):
+        raise ConfigError(f"must be a plain name of letters, digits, '.', '_' and '-' (at "
+                          f"most 100, it names the run directory), got {fields['name']!r}",
+                          path="scenario.name")
     if fields["duration"] <= 0:
         raise ConfigError(f"must be > 0 s, got {fields['duration']}", path="scenario.duration")
     if not 0 < fields["period"] <= fields["duration"]:

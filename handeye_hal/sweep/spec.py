@@ -23,19 +23,13 @@ import hashlib
 import itertools
 import json
 import re
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from handeye_hal.errors import ConfigError
-from handeye_hal.scenario import load_scenario
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+from handeye_hal.scenario import load_scenario, parse_toml
 
 __all__ = ["Point", "SweepSpec", "load_sweep"]
 
@@ -142,11 +136,11 @@ def load_sweep(path: str | Path, *, out: str | Path | None = None,
     """
     path = Path(path)
     try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+        raw = parse_toml(path.read_text(encoding="utf-8"), str(path))
     except OSError as exc:
         raise ConfigError(f"cannot read sweep {str(path)!r}: {exc.strerror}") from exc
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: malformed TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start})") from exc
     unknown = sorted(set(raw) - {"scenario", "seeds", "set", "grid", "out"})
     if unknown:
         raise ConfigError(f"unknown keys {unknown} (accepted: scenario, seeds, set, grid, "

@@ -230,6 +230,8 @@ class FakeArmPlant(Plant):
                  noise: Radians = 0.0, rest_tolerance: Radians = 1e-4) -> None:
         if joints < 1:
             raise ConfigError(f"must be >= 1, got {joints}", path="joints")
+        if joints > 64:
+            raise ConfigError(f"must be at most 64, got {joints}", path="joints")
         for key, value in (("time_constant", time_constant), ("joint_range", joint_range),
                            ("supply", supply), ("max_velocity", max_velocity),
                            ("pressure_time_constant", pressure_time_constant)):

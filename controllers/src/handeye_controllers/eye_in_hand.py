@@ -37,7 +37,7 @@ from handeye_controllers.camera_input import BLOB_FEATURES, FrameAfterRest, Seen
 from handeye_controllers.learning.learner import LEARNERS, Learner, best_learner
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
-from handeye_controllers.learning.storage import load_arrays, save_arrays
+from handeye_controllers.learning.storage import expect, load_arrays, save_arrays
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.errors import ConfigError
@@ -319,11 +319,18 @@ class EyeInHandController(Controller, LearnedState):
             raise ConfigError(f"learned state in {directory} has {saved} learners; this "
                               f"controller has {len(self._learners)} (give as many, or "
                               "load a state of one learner)")
-        for k, learner in enumerate(self._learners):
+        where = f"learned state in {str(directory)!r}"
+        checked = []
+        for k in range(len(self._learners)):  # all checked before anything changes
             source = k if saved == len(self._learners) else 0
-            learner.set_weights(arrays[f"l{source}.weights"])
-            for x, y, quality in zip(arrays[f"l{source}.x"], arrays[f"l{source}.y"],
-                                     arrays[f"l{source}.quality"], strict=True):
+            x = expect(arrays, f"l{source}.x", (None, 5), where)
+            checked.append((expect(arrays, f"l{source}.weights",
+                                   (self.network.n_weights,), where),
+                            x, expect(arrays, f"l{source}.y", (len(x), 3), where),
+                            expect(arrays, f"l{source}.quality", (len(x),), where)))
+        for learner, (weights, xs, ys, qualities) in zip(self._learners, checked, strict=True):
+            learner.set_weights(weights)
+            for x, y, quality in zip(xs, ys, qualities, strict=True):
                 learner.add(x, y, float(quality))
 
     def close(self) -> None:

@@ -39,7 +39,7 @@ from handeye_controllers.learning.derivatives import PolynomialDerivatives, fit_
 from handeye_controllers.learning.learner import LEARNERS, Learner, best_learner
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
-from handeye_controllers.learning.storage import load_arrays, save_arrays
+from handeye_controllers.learning.storage import expect, load_arrays, save_arrays
 from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
@@ -320,8 +320,15 @@ class LocalNetworkController(Controller, LearnedState):
             if description.get(key) != value:
                 raise ConfigError(f"learned state in {directory} has {key} = "
                                   f"{description.get(key)!r}, this controller {value!r}")
-        for j, joint in enumerate(self._joints):
+        where = f"learned state in {str(directory)!r}"
+        checked = []
+        for j, joint in enumerate(self._joints):  # all checked before anything changes
             for k, learner in enumerate(joint.learners):
-                learner.set_weights(arrays[f"j{j}.l{k}.weights"])
-                for x, y in zip(arrays[f"j{j}.l{k}.x"], arrays[f"j{j}.l{k}.y"], strict=True):
-                    learner.memory.add(x, y)
+                x = expect(arrays, f"j{j}.l{k}.x", (None, N_INPUTS), where)
+                checked.append((learner, expect(arrays, f"j{j}.l{k}.weights",
+                                                (self.network.n_weights,), where),
+                                x, expect(arrays, f"j{j}.l{k}.y", (len(x), 1), where)))
+        for learner, weights, xs, ys in checked:
+            learner.set_weights(weights)
+            for x, y in zip(xs, ys, strict=True):
+                learner.add(x, y)

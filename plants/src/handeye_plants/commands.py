@@ -34,9 +34,15 @@ def _export(args: argparse.Namespace) -> int:
         raise MissingDependencyError(
             f"FMU export needs {exc.name!r}; install it with: "
             "pip install 'handeye-plants[fmu]'") from exc
+    output = Path(args.output)
+    if output.is_dir() or not output.parent.is_dir():
+        raise ConfigError(f"-o {str(output)!r}: expected a file name in an existing directory")
     try:
-        path = export_fmu(joints=args.joints, output=args.output)
+        path = export_fmu(joints=args.joints, output=output)
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
+    except OSError as exc:
+        raise ConfigError(f"cannot write the FMU to {str(output)!r}: {exc.strerror or exc}; "
+                          "choose another -o") from exc
     print(f"wrote {path} (FMI 2.0 co-simulation, {args.joints} joint(s))")
     return 0

@@ -1,11 +1,16 @@
 """Learned state in open formats: a JSON description and an ``.npz`` of arrays.
 
-Arrays are loaded with ``allow_pickle=False``; nothing is ever unpickled.
+Arrays are loaded with ``allow_pickle=False``; nothing is ever unpickled. Before anything
+is loaded the archive is inspected: every member must be a plain float or integer array
+and the whole must expand to at most :data:`MAX_BYTES`, so a small file that expands to
+gigabytes is refused, not loaded. A state whose arrays lack a key, have the wrong shape or
+hold NaN is refused by :func:`expect`, naming the array.
 """
 
 from __future__ import annotations
 
 import json
+import zipfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -15,9 +20,11 @@ import numpy as np
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
 
-__all__ = ["load_arrays", "save_arrays"]
+__all__ = ["MAX_BYTES", "expect", "load_arrays", "save_arrays"]
 
 FORMAT = "handeye-learned-state/1"
+MAX_BYTES = 512 * 1024 * 1024
+"""Largest expanded size of a state's arrays [bytes]."""
 
 
 def save_arrays(directory: Path, description: Mapping[str, Any],
@@ -34,13 +41,48 @@ def save_arrays(directory: Path, description: Mapping[str, Any],
 def load_arrays(directory: Path) -> tuple[dict[str, Any], dict[str, FloatArray]]:
     """Read what :func:`save_arrays` wrote; raise :class:`ConfigError` on anything else."""
     directory = Path(directory)
+    where = f"learned state in {str(directory)!r}"
     try:
-        description = json.loads((directory / "state.json").read_text())
-        with np.load(directory / "state.npz", allow_pickle=False) as data:
-            arrays = {key: data[key] for key in data.files}
+        description = json.loads((directory / "state.json").read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
-        raise ConfigError(f"cannot load learned state from {str(directory)!r}: {exc}") from exc
-    if description.get("format") != FORMAT:
-        raise ConfigError(f"{directory}/state.json is not a {FORMAT} file "
-                          f"(format: {description.get('format')!r})")
-    return description, arrays
+        raise ConfigError(f"{where}: state.json is not readable JSON: {exc}") from exc
+    found = description.get("format") if isinstance(description, dict) else None
+    if not isinstance(description, dict) or found != FORMAT:
+        raise ConfigError(f"{where}: state.json is not a {FORMAT} file (format: {found!r})")
+    path = directory / "state.npz"
+    try:
+        with zipfile.ZipFile(path) as archive:
+            members = archive.infolist()
+        expanded = sum(m.file_size for m in members)
+        if expanded > MAX_BYTES:
+            raise ConfigError(f"{where}: state.npz expands to {expanded / 1e6:.0f} MB, more "
+                              f"than the {MAX_BYTES / 1e6:.0f} MB a learned state may have")
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {key: data[key] for key in data.files}
+    except ConfigError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise ConfigError(f"{where}: state.npz is not a readable .npz archive: "
+                          f"{type(exc).__name__}: {exc}") from exc
+    for key, array in arrays.items():
+        if array.dtype.kind not in "fiu":
+            raise ConfigError(f"{where}: array {key!r} holds {array.dtype}, expected numbers")
+    return description, {k: a.astype(float) for k, a in arrays.items()}
+
+
+def expect(arrays: Mapping[str, FloatArray], key: str, shape: tuple[int | None, ...],
+           where: str) -> FloatArray:
+    """The array ``key`` of a loaded state, checked: present, of ``shape`` (None: any
+    length on that axis) and finite."""
+    if key not in arrays:
+        raise ConfigError(f"{where}: the array {key!r} is missing (has: "
+                          f"{', '.join(sorted(arrays)) or 'none'})")
+    array = arrays[key]
+    if array.ndim != len(shape) or any(n is not None and n != m
+                                       for n, m in zip(shape, array.shape, strict=True)):
+        wanted = "(" + ", ".join("N" if n is None else str(n) for n in shape) + ")"
+        raise ConfigError(f"{where}: the array {key!r} has shape {array.shape}, expected "
+                          f"{wanted}")
+    if not np.all(np.isfinite(array)):
+        raise ConfigError(f"{where}: the array {key!r} holds NaN or infinite values")
+    return array
