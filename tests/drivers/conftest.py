@@ -19,7 +19,8 @@ def unit():
     plant = SoftArmPlant(joints=1)
     plant.reset(plant_seed(1))
     bus = can.Bus(interface="virtual", channel=channel)
-    units = ServoValveUnits(plant, bus, lockstep=True, period=0.02)
+    units = ServoValveUnits(plant, bus, lockstep=True, period=0.02)  # no reset_seed: the
+    # plant is reset only here, so a test sees its own steps accumulate
     units.start()
     yield units, channel
     units.close()

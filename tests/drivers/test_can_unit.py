@@ -74,6 +74,7 @@ def test_a_node_of_another_profile_is_refused():
     dictionary[0x1000].default = 0x00000192  # CiA 402, a drive
     impostor = canopen.LocalNode(1, dictionary)
     network.add_node(impostor)
+    network.subscribe(0, lambda *_: network.send_message(0x701, b"\x00"))  # boots on reset
     with pytest.raises(DeviceInitializationError, match="expected profile 408"):
         drivers("wrong-profile", timeout=0.5)
     network.disconnect()
@@ -138,7 +139,11 @@ def test_a_unit_that_stays_in_fault_stops_the_run_with_a_clear_error(unit, monke
     old, old_encoder = fault_by_watchdog(channel)
     old_encoder.close()
     old.close()
-    monkeypatch.setattr(units, "_control", lambda node, control: None)  # deaf to resets
+    # a unit deaf to every reset: it only says it booted
+    monkeypatch.setattr(units, "_reset_application", lambda: [
+        units._send(od.HEARTBEAT_BASE + nid, b"\x00") for nid in units.nodes])
+    for node in units.nodes.values():
+        monkeypatch.setattr(node, "control", lambda word: False)
     with pytest.raises(DeviceInitializationError, match="stays in FAULT after a fault reset"):
         drivers(channel)
 

@@ -74,7 +74,7 @@ def _serve(args: argparse.Namespace) -> int:
         signal.signal(signum, lambda *_: stop.set())
     try:
         units = ServoValveUnits(plant, bus, node_ids=args.node_ids, lockstep=args.lockstep,
-                                period=args.period)
+                                period=args.period, reset_seed=plant_seed(args.seed))
     except HandeyeError:
         bus.shutdown()
         plant.close()

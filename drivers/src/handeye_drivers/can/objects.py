@@ -5,8 +5,11 @@ pressure-control objects: sub-index 1 the agonist, 2 the antagonist. Pressures t
 11-bit set-point counts over [0, supply] (the SoftArm's servo-drive resolution, thesis
 6.1.2); angles as encoder counts of ``ENCODER_COUNTS`` per revolution.
 
-The object table below is the single source: the EDS (``handeye valve eds``) is generated
-from it, the device serves it, and the host reads it back with ``canopen.import_od``.
+The object table below is the single source: it is built into canopen's own objects
+(``ODVariable``, ``ODRecord`` for the PDO and identity objects, whose entries have mixed
+types, ``ODArray`` for the homogeneous ones); the EDS (``handeye valve eds``) is written
+from them by canopen's ``export_od``, the device serves them through canopen's SDO server,
+and the host reads the EDS back with ``canopen.import_od``.
 """
 
 from __future__ import annotations
@@ -14,11 +17,12 @@ from __future__ import annotations
 import io
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Any, ClassVar
 
 __all__ = [
-    "COUNTS", "DEVICE_TYPE", "EMCY_CODES", "ENCODER_COUNTS", "MASTER_NODE_ID", "OBJECTS",
-    "ObjectEntry", "State", "StatusBit", "ControlBit", "eds_text", "load_od",
+    "COUNTS", "DEVICE_TYPE", "EMCY_CODES", "ENCODER_COUNTS", "GROUPS", "MASTER_NODE_ID",
+    "OBJECTS", "ControlBit", "ObjectEntry", "ObjectGroup", "State", "StatusBit", "build_od",
+    "eds_text", "load_od",
 ]
 
 PROFILE = 408
@@ -26,6 +30,8 @@ DEVICE_TYPE = PROFILE  # 0x1000: profile 408 in the low word, no additional info
 COUNTS = 2047  # 11-bit set-point full scale
 ENCODER_COUNTS = 2**14  # per revolution (CiA 406 position value)
 MASTER_NODE_ID = 0x7F  # the host's heartbeat comes from 0x700 + 0x7F
+VENDOR_ID = 0  # no CiA vendor ID: a virtual device
+PRODUCT, REVISION = 0x0408_0001, 0x0001_0000
 
 # Function codes (CiA 301 predefined connection set)
 NMT, SYNC, EMCY_BASE, TPDO1_BASE, RPDO1_BASE, TPDO2_BASE = 0x000, 0x080, 0x080, 0x180, 0x200, 0x280
@@ -62,7 +68,7 @@ EMCY_CODES = {
     "setpoint_clamped": 0x6320,  # parameter error: set-point outside [0, 2047], clamped
     "rpdo_timeout": 0x8250,  # no set-point for the watchdog time
     "heartbeat_lost": 0x8130,  # the master's heartbeat stopped
-    "pdo_length": 0x8210,  # a PDO of the wrong length
+    "pdo_length": 0x8210,  # a frame of the wrong length (PDO, SYNC, NMT)
     "reset": 0x0000,  # error reset / no error
 }
 
@@ -76,7 +82,7 @@ class ObjectEntry:
     name: str
     data_type: int  # CiA 301 data type: 2 INTEGER8, 3 INTEGER16, 4 INTEGER32, 5-7 UNSIGNED8-32
     access: str  # "ro", "rw", "const"
-    default: int | str
+    default: int | str  # an int, or "$NODEID+0x..." for node-relative COB-IDs
     pdo_mappable: bool = False
     low: int | None = None
     high: int | None = None
@@ -89,104 +95,143 @@ class ObjectEntry:
     def signed(self) -> bool:
         return self.data_type in (2, 3, 4)
 
+    def value_for(self, node_id: int) -> int:
+        """The default of this entry on node ``node_id``."""
+        if isinstance(self.default, str):  # "$NODEID+0x..."
+            return node_id + int(self.default.split("+")[1], 16)
+        return self.default
 
-def _array(index: int, name: str, entries: list[tuple[str, int, str, int | str, bool]]
-           ) -> list[ObjectEntry]:
-    out = [ObjectEntry(index, 0, f"{name} highest sub-index", 5, "const", len(entries))]
+
+@dataclass(frozen=True)
+class ObjectGroup:
+    """An object with sub-indices: a RECORD (entries of mixed types) or an ARRAY."""
+
+    index: int
+    name: str
+    kind: str  # "record" or "array"
+    entries: tuple[ObjectEntry, ...]
+
+
+def _group(kind: str, index: int, name: str, access0: str,
+           entries: list[tuple[str, int, str, int | str, bool]]) -> ObjectGroup:
+    subs = [ObjectEntry(index, 0, "Highest sub-index supported", 5, access0, len(entries))]
     for sub, (sub_name, dtype, access, default, mappable) in enumerate(entries, start=1):
-        out.append(ObjectEntry(index, sub, sub_name, dtype, access, default, mappable))
-    return out
+        subs.append(ObjectEntry(index, sub, sub_name, dtype, access, default, mappable))
+    return ObjectGroup(index, name, kind, tuple(subs))
 
 
-OBJECTS: list[ObjectEntry] = [
+def _pdo(kind: str, index: int, what: str, cob: str) -> ObjectGroup:
+    return _group("record", index, f"{kind} communication parameter ({what})", "const",
+                  [("COB-ID used by PDO", 7, "rw", cob, False),
+                   ("Transmission type", 5, "rw", 1, False)])
+
+
+def _mapping(index: int, what: str, mapped: list[tuple[str, int]]) -> ObjectGroup:
+    return _group("record", index, f"{what} mapping parameter", "rw",
+                  [(name, 7, "rw", value, False) for name, value in mapped])
+
+
+SCALARS: list[ObjectEntry] = [
     ObjectEntry(0x1000, 0, "Device type", 7, "ro", DEVICE_TYPE),
     ObjectEntry(0x1001, 0, "Error register", 5, "ro", 0),
     ObjectEntry(0x1017, 0, "Producer heartbeat time", 6, "rw", 100),
-    *_array(0x1016, "Consumer heartbeat time",
-            [("Consumer heartbeat time 1", 7, "rw", 0, False)]),
-    *_array(0x1400, "RPDO1 communication",
-            [("COB-ID", 7, "rw", "$NODEID+0x200", False),
-             ("Transmission type", 5, "rw", 1, False)]),
-    *_array(0x1600, "RPDO1 mapping",
-            [("Set-point agonist", 7, "rw", 0x63800110, False),
-             ("Set-point antagonist", 7, "rw", 0x63800210, False),
-             ("Control word", 7, "rw", 0x60400010, False)]),
-    *_array(0x1800, "TPDO1 communication",
-            [("COB-ID", 7, "rw", "$NODEID+0x180", False),
-             ("Transmission type", 5, "rw", 1, False)]),
-    *_array(0x1A00, "TPDO1 mapping",
-            [("Actual agonist", 7, "rw", 0x63810110, False),
-             ("Actual antagonist", 7, "rw", 0x63810210, False),
-             ("Status word", 7, "rw", 0x60410010, False)]),
-    *_array(0x1801, "TPDO2 communication",
-            [("COB-ID", 7, "rw", "$NODEID+0x280", False),
-             ("Transmission type", 5, "rw", 1, False)]),
-    *_array(0x1A01, "TPDO2 mapping", [("Position value", 7, "rw", 0x60040020, False)]),
     ObjectEntry(0x2000, 0, "Watchdog SYNC periods", 6, "rw", 10, low=1, high=10000),
     ObjectEntry(0x2001, 0, "Safe state", 5, "rw", 0, low=0, high=1),  # 0 hold, 1 vent
     ObjectEntry(0x2002, 0, "Supply pressure", 7, "ro", 600000),  # Pa
     ObjectEntry(0x2003, 0, "Malformed frame count", 7, "ro", 0),
     ObjectEntry(0x2004, 0, "Lock-step period", 7, "rw", 20000, low=100, high=10_000_000),  # us
+    ObjectEntry(0x2005, 0, "Unexpected frame count", 7, "ro", 0),
+    ObjectEntry(0x2006, 0, "Undecodable datagram count", 7, "ro", 0),
     ObjectEntry(0x6004, 0, "Position value", 4, "ro", 0, pdo_mappable=True),
     ObjectEntry(0x6040, 0, "Device control word", 6, "rw", 0, pdo_mappable=True),
     ObjectEntry(0x6041, 0, "Status word", 6, "ro", 0, pdo_mappable=True),
     ObjectEntry(0x6042, 0, "Device mode", 2, "rw", 1, low=1, high=1),  # 1: set-point via bus
-    *_array(0x6380, "Pressure set-point",
-            [("Set-point agonist", 3, "rw", 0, True),
-             ("Set-point antagonist", 3, "rw", 0, True)]),
-    *_array(0x6381, "Pressure actual value",
-            [("Actual agonist", 3, "ro", 0, True), ("Actual antagonist", 3, "ro", 0, True)]),
 ]
+GROUPS: list[ObjectGroup] = [
+    _group("array", 0x1016, "Consumer heartbeat time", "const",
+           [("Consumer heartbeat time 1", 7, "rw", 0, False)]),
+    _group("record", 0x1018, "Identity object", "const",
+           [("Vendor-ID", 7, "ro", VENDOR_ID, False), ("Product code", 7, "ro", PRODUCT, False),
+            ("Revision number", 7, "ro", REVISION, False),
+            ("Serial number", 7, "ro", 0, False)]),
+    _pdo("RPDO", 0x1400, "RPDO1", "$NODEID+0x200"),
+    _mapping(0x1600, "RPDO1", [("Set-point agonist", 0x63800110),
+                               ("Set-point antagonist", 0x63800210),
+                               ("Control word", 0x60400010)]),
+    _pdo("TPDO", 0x1800, "TPDO1", "$NODEID+0x180"),
+    _pdo("TPDO", 0x1801, "TPDO2", "$NODEID+0x280"),
+    _mapping(0x1A00, "TPDO1", [("Actual agonist", 0x63810110),
+                               ("Actual antagonist", 0x63810210),
+                               ("Status word", 0x60410010)]),
+    _mapping(0x1A01, "TPDO2", [("Position value", 0x60040020)]),
+    _group("array", 0x6380, "Pressure set-point", "const",
+           [("Set-point agonist", 3, "rw", 0, True), ("Set-point antagonist", 3, "rw", 0, True)]),
+    _group("array", 0x6381, "Pressure actual value", "const",
+           [("Actual agonist", 3, "ro", 0, True), ("Actual antagonist", 3, "ro", 0, True)]),
+]
+OBJECTS: list[ObjectEntry] = SCALARS + [e for g in GROUPS for e in g.entries]
+"""Every entry, scalars and sub-indices alike: what the unit stores."""
+
+
+def _variable(entry: ObjectEntry, node_id: int | None) -> Any:
+    from canopen import objectdictionary as cod
+
+    var = cod.ODVariable(entry.name, entry.index, entry.subindex)
+    var.data_type = entry.data_type
+    var.access_type = entry.access
+    var.pdo_mappable = entry.pdo_mappable
+    if isinstance(entry.default, str):
+        # canopen's EDS writer takes a raw default as it is: "$NODEID+0x200"
+        var.default_raw = entry.default  # type: ignore[attr-defined]
+        var.relative = True
+    if node_id is not None or not isinstance(entry.default, str):
+        var.default = entry.value_for(node_id or 0)
+    if entry.low is not None:
+        var.min = entry.low
+    if entry.high is not None:
+        var.max = entry.high
+    return var
+
+
+def build_od(node_id: int | None = None) -> Any:
+    """The object dictionary as a ``canopen.ObjectDictionary`` (node-relative defaults
+    resolved for ``node_id``; left as ``$NODEID+...`` for None, as in the EDS)."""
+    from canopen import objectdictionary as cod
+
+    dictionary = cod.ObjectDictionary()
+    dictionary.node_id = node_id
+    info = dictionary.device_information
+    info.vendor_name, info.vendor_number = "handeye-hal", VENDOR_ID
+    info.product_name, info.product_number = "Virtual servo-valve unit", PRODUCT
+    info.revision_number = REVISION
+    info.allowed_baudrates = {125_000, 250_000, 500_000, 1_000_000}
+    info.simple_boot_up_slave = True
+    # canopen hints these counts as bool; they are PDO counts
+    info.nr_of_RXPDO = 1  # type: ignore[assignment]
+    info.nr_of_TXPDO = 2  # type: ignore[assignment]
+    for entry in SCALARS:
+        dictionary.add_object(_variable(entry, node_id))
+    for group in GROUPS:
+        holder = (cod.ODRecord if group.kind == "record" else cod.ODArray)(group.name,
+                                                                          group.index)
+        for entry in group.entries:
+            holder.add_member(_variable(entry, node_id))
+        dictionary.add_object(holder)
+    return dictionary
 
 
 def eds_text() -> str:
-    """The EDS file describing the node (CiA 306 format)."""
-    lines = [
-        "[FileInfo]", "FileName=handeye-servo-valve.eds", "FileVersion=1", "FileRevision=0",
-        "EDSVersion=4.0", "Description=handeye-hal virtual servo-valve unit (CiA 408 style)",
-        "CreatedBy=handeye-hal", "", "[DeviceInfo]", "VendorName=handeye-hal",
-        "ProductName=Virtual servo-valve unit", "BaudRate_125=1", "BaudRate_250=1",
-        "BaudRate_500=1", "BaudRate_1000=1", "SimpleBootUpSlave=1", "Granularity=8",
-        "NrOfRXPDO=1", "NrOfTXPDO=2", "LSS_Supported=0", "",
-    ]
-    indices = sorted({o.index for o in OBJECTS})
-    mandatory = [i for i in indices if i in (0x1000, 0x1001)]
-    optional = [i for i in indices if (i not in mandatory and i < 0x2000) or i >= 0x6000]
-    manufacturer = [i for i in indices if 0x2000 <= i < 0x6000]
-    for title, group in (("MandatoryObjects", mandatory), ("OptionalObjects", optional),
-                         ("ManufacturerObjects", manufacturer)):
-        lines.append(f"[{title}]")
-        lines.append(f"SupportedObjects={len(group)}")
-        lines += [f"{k}=0x{index:04X}" for k, index in enumerate(group, start=1)]
-        lines.append("")
-    for index in indices:
-        entries = [o for o in OBJECTS if o.index == index]
-        if len(entries) == 1 and entries[0].subindex == 0:
-            lines += [f"[{index:04X}]", *_entry_lines(entries[0], 0x7), ""]
-        else:
-            name = entries[0].name.replace(" highest sub-index", "")
-            lines += [f"[{index:04X}]", f"ParameterName={name}", "ObjectType=0x8",
-                      f"SubNumber={len(entries)}", ""]
-            for entry in entries:
-                lines += [f"[{index:04X}sub{entry.subindex}]", *_entry_lines(entry, 0x7), ""]
-    return "\n".join(lines)
+    """The EDS file describing one node (CiA 306), written by canopen's ``export_od``."""
+    from canopen.objectdictionary import export_od
+
+    buffer = io.StringIO()
+    export_od(build_od(None), buffer, doc_type="eds")
+    return buffer.getvalue()
 
 
-def _entry_lines(entry: ObjectEntry, object_type: int) -> list[str]:
-    default = entry.default if isinstance(entry.default, str) else f"0x{entry.default:X}" \
-        if entry.default >= 0 else str(entry.default)
-    lines = [f"ParameterName={entry.name}", f"ObjectType=0x{object_type:X}",
-             f"DataType=0x{entry.data_type:04X}", f"AccessType={entry.access}",
-             f"DefaultValue={default}", f"PDOMapping={int(entry.pdo_mappable)}"]
-    if entry.low is not None:
-        lines.append(f"LowLimit={entry.low}")
-    if entry.high is not None:
-        lines.append(f"HighLimit={entry.high}")
-    return lines
-
-
-def load_od(node_id: int):  # type: ignore[no-untyped-def]
-    """The object dictionary as ``canopen`` reads it from the generated EDS."""
+def load_od(node_id: int) -> Any:
+    """The object dictionary of node ``node_id`` as ``canopen`` reads it from the EDS
+    (what any CANopen master sees)."""
     import canopen
 
     source = io.StringIO(eds_text())

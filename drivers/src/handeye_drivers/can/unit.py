@@ -1,17 +1,14 @@
 """The virtual servo-valve units: one CANopen node per joint, bound to a plant.
 
-The device side speaks CANopen itself over a python-can bus (NMT slave, heartbeat producer
-and consumer, expedited SDO server, SYNC-triggered PDOs, EMCY producer), so that every
-frame it accepts or refuses is under its control: malformed or unexpected frames are
-counted and ignored, never raised.
-
-Lock-step mode: each SYNC first applies the newest set-points, advances the plant by one
-period and then answers with the TPDOs, so a hardware-in-the-loop run is deterministic
-and as fast as the bus allows. Real-time mode: the unit steps the plant on its own clock
-and SYNC only samples the TPDOs.
-
-The plant is bound through the core's interfaces only: its ``PressureValve`` (two
-channels per joint) and its ``Robot`` (the encoders) plus ``Plant.step``.
+The unit reads every frame from a python-can bus itself and dispatches it: NMT, SYNC, the
+configured master's heartbeat (the only thing that feeds its watchdog), RPDOs, and SDO
+requests, which canopen's SDO server answers (:mod:`~handeye_drivers.can.node`). What it
+cannot use is counted and ignored, never raised: malformed frames (EMCY 0x8210 from each
+node at its first), unexpected ones, and datagrams that are no CAN frame at all. In
+lock-step mode each SYNC applies the newest set-points, advances the plant by one period
+(:class:`~handeye_drivers.can.binding.PlantBinding`) and answers with the TPDOs; in
+real-time mode the unit steps the plant on its own clock. The rules it keeps, with the
+tests that prove them, are in docs/can-protocol.md.
 """
 
 from __future__ import annotations
@@ -20,40 +17,23 @@ import logging
 import struct
 import threading
 import time
-from dataclasses import dataclass, field
 from typing import Any
 
 import can
-import numpy as np
+import canopen
 
 from handeye_drivers.can import objects as od
-from handeye_drivers.can.objects import ControlBit, State, StatusBit
+from handeye_drivers.can.binding import PlantBinding
+from handeye_drivers.can.node import Node
+from handeye_drivers.can.objects import State, StatusBit
 from handeye_hal.errors import DeviceInitializationError, HandeyeError
 from handeye_hal.plant import Plant
 
-__all__ = ["ServoValveUnits"]
+__all__ = ["ServoValveUnits", "describe"]
 
 log = logging.getLogger(__name__)
 
-SDO_ABORT_NO_OBJECT = 0x06020000
-SDO_ABORT_READ_ONLY = 0x06010002
-SDO_ABORT_RANGE = 0x06090030
-SDO_ABORT_COMMAND = 0x05040001
-SDO_ABORT_LENGTH = 0x06070010
-
-
-@dataclass
-class _Node:
-    """State of one node (one joint)."""
-
-    node_id: int
-    joint: int
-    values: dict[tuple[int, int], int] = field(default_factory=dict)
-    nmt: str = "pre-operational"
-    state: int = State.DISABLED
-    status_flags: int = 0
-    syncs_without_setpoint: int = 0
-    last_control: int = 0
+_NMT_CODE = {"pre-operational": 0x7F, "operational": 0x05, "stopped": 0x04}
 
 
 class ServoValveUnits:
@@ -70,20 +50,17 @@ class ServoValveUnits:
         Advance the plant by one period per SYNC (else on the unit's own clock).
     period : float
         Plant period per SYNC in lock-step mode, or the unit's own period [s].
+    reset_seed : int, optional
+        The seed an NMT reset of every node resets the plant with (the one it was reset
+        with before serving); None leaves the plant as it is.
     """
 
     def __init__(self, plant: Plant, bus: can.BusABC, *, node_ids: list[int] | None = None,
-                 lockstep: bool = True, period: float = 0.02) -> None:
-        devices = plant.devices
-        if devices.valves is None or devices.robot is None:
-            raise DeviceInitializationError("the servo-valve units need a plant with valves "
-                                            "and encoders")
+                 lockstep: bool = True, period: float = 0.02,
+                 reset_seed: int | None = None) -> None:
         self.plant = plant
-        self.valves, self.robot = devices.valves, devices.robot
-        n = self.robot.n_joints
-        if self.valves.n_channels != 2 * n:
-            raise DeviceInitializationError(f"expected two valve channels per joint, got "
-                                            f"{self.valves.n_channels} for {n} joints")
+        self.binding = PlantBinding(plant)
+        n = self.binding.robot.n_joints
         node_ids = node_ids or list(range(1, n + 1))
         if len(node_ids) != n or len(set(node_ids)) != n or not all(1 <= i <= 127
                                                                     for i in node_ids):
@@ -91,29 +68,34 @@ class ServoValveUnits:
                                             f"{node_ids}")
         self.bus = bus
         self.lockstep = lockstep
-        self.supply = self.valves.pressure_range[1]
-        self.nodes = {nid: _Node(nid, j) for j, nid in enumerate(node_ids)}
+        self.reset_seed = reset_seed
+        self.supply = self.binding.supply
+        self._period = period
+        self.network = canopen.Network(bus)  # no notifier: frames are dispatched here
+        self.malformed = self.unexpected = self.garbage = 0
+        self.nodes = {nid: Node(nid, j, self.network, self._controlled,
+                                lambda: self.malformed > 0)
+                      for j, nid in enumerate(node_ids)}
         for node in self.nodes.values():
-            for entry in od.OBJECTS:
-                default = entry.default
-                if isinstance(default, str):  # "$NODEID+0x..."
-                    default = node.node_id + int(default.split("+")[1], 16)
-                node.values[(entry.index, entry.subindex)] = int(default)
-            node.values[(0x2002, 0)] = int(self.supply)
-            node.values[(0x2004, 0)] = round(period * 1e6)
-        self.malformed = 0
-        self.unexpected = 0
+            self._configure_defaults(node)
         self.syncs = 0
         self._own_ids = {base + nid for nid in self.nodes for base in
                          (od.TPDO1_BASE, od.TPDO2_BASE, od.SDO_TX_BASE, od.HEARTBEAT_BASE,
                           od.EMCY_BASE)}
-        self._master_seen = time.monotonic()
+        self._master_seen: float | None = None  # monitoring starts with a heartbeat
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._threads: list[threading.Thread] = []
         self._last_heartbeat = 0.0
-        self.valves.activate()
-        self.robot.activate()
+        self.binding.activate()
+
+    def _configure_defaults(self, node: Node) -> None:
+        node.values[(0x2002, 0)] = int(self.supply)
+        node.values[(0x2004, 0)] = round(self._period * 1e6)
+        # the counters count since the unit started, across resets
+        for index, count in ((0x2003, self.malformed), (0x2005, self.unexpected),
+                             (0x2006, self.garbage)):
+            node.values[(index, 0)] = count
 
     # -- running ------------------------------------------------------------------------
     def start(self) -> None:
@@ -134,13 +116,24 @@ class ServoValveUnits:
 
     def close(self) -> None:
         self.stop()
-        self.valves.close()
-        self.robot.close()
+        self.binding.close()
 
     def _serve(self) -> None:
+        errors = 0
         while not self._stop.is_set():
             try:
                 message = self.bus.recv(timeout=0.05)
+                errors = 0
+            except can.CanOperationError as exc:  # a datagram that is no CAN frame
+                self.garbage += 1
+                self._count_in_od(0x2006, self.garbage)
+                if self.garbage == 1:
+                    log.warning("an undecodable frame on the bus (%s); such are counted "
+                                "and skipped", exc)
+                errors += 1
+                if errors > 1000:  # the bus itself is failing, not one sender
+                    time.sleep(0.01)
+                continue
             except (can.CanError, OSError) as exc:  # a bus error must not kill the unit
                 log.warning("bus receive failed: %s", exc)
                 time.sleep(0.05)
@@ -154,33 +147,34 @@ class ServoValveUnits:
                 for node in self.nodes.values():
                     self._fault(node, "rpdo_timeout", str(exc))
             except Exception:  # never let one frame crash the unit
-                self.malformed += 1
+                self._count_malformed(None)
                 log.exception("frame %s could not be handled", message)
 
     def _supervise(self) -> None:
         """Own clock: heartbeats, the master's heartbeat, real-time plant steps."""
-        period = self.period
         next_tick = time.monotonic()
         while not self._stop.wait(max(0.0, next_tick - time.monotonic())):
-            next_tick += period
+            next_tick += self.period
             now = time.monotonic()
             with self._lock:
                 if not self.lockstep:
-                    self._step_plant(period)
+                    self._step_plant(self.period)
                 self._check_master(now)
                 if now - self._last_heartbeat >= self._heartbeat_time():
                     self._last_heartbeat = now
                     for node in self.nodes.values():
-                        self._send(od.HEARTBEAT_BASE + node.node_id, bytes([_NMT_CODE[node.nmt]]))
+                        self._send(od.HEARTBEAT_BASE + node.node_id,
+                                   bytes([_NMT_CODE[node.nmt]]))
 
     @property
     def period(self) -> float:
-        first = next(iter(self.nodes.values()))
-        return first.values[(0x2004, 0)] / 1e6
+        return self._first().values[(0x2004, 0)] / 1e6
+
+    def _first(self) -> Node:
+        return next(iter(self.nodes.values()))
 
     def _heartbeat_time(self) -> float:
-        first = next(iter(self.nodes.values()))
-        return max(first.values[(0x1017, 0)], 10) / 1e3
+        return max(self._first().values[(0x1017, 0)], 10) / 1e3
 
     # -- frames ---------------------------------------------------------------------------
     def handle(self, message: can.Message) -> None:
@@ -188,7 +182,7 @@ class ServoValveUnits:
         cob = message.arbitration_id
         data = bytes(message.data)
         if message.is_error_frame or message.is_remote_frame or message.is_extended_id:
-            self.unexpected += 1
+            self._count_unexpected()
             return
         if cob in self._own_ids:
             return  # our own frames come back on some transports
@@ -197,43 +191,67 @@ class ServoValveUnits:
                 self._nmt(data)
             elif cob == od.SYNC:
                 self._sync(data)
-            elif cob == od.HEARTBEAT_BASE + od.MASTER_NODE_ID:
-                self._master_seen = time.monotonic()
+            elif cob == od.HEARTBEAT_BASE + self._first().master[0]:
+                self._master_heartbeat(data)
             elif cob - od.RPDO1_BASE in self.nodes:
                 self._rpdo(self.nodes[cob - od.RPDO1_BASE], data)
             elif cob - od.SDO_RX_BASE in self.nodes:
-                self._sdo(self.nodes[cob - od.SDO_RX_BASE], data)
+                self._sdo(self.nodes[cob - od.SDO_RX_BASE], cob, data, message.timestamp)
             else:
-                self.unexpected += 1
+                self._count_unexpected()
+
+    def _master_heartbeat(self, data: bytes) -> None:
+        """The configured master's heartbeat: the only thing that feeds the watchdog."""
+        if len(data) != 1:
+            self._count_malformed(None)
+            return
+        self._master_seen = time.monotonic()
 
     def _nmt(self, data: bytes) -> None:
-        if len(data) != 2:
-            self._count_malformed()
+        if len(data) != 2 or data[0] not in (0x01, 0x02, 0x80, 0x81, 0x82):
+            self._count_malformed(None)
             return
         command, target = data
+        addressed = [n for n in self.nodes.values() if target in (0, n.node_id)]
+        if command == 0x81 and len(addressed) == len(self.nodes):
+            self._reset_application()
+            return
         started = []
-        for node in self.nodes.values():
-            if target not in (0, node.node_id):
-                continue
+        for node in addressed:
             if command == 0x01:
                 if node.nmt != "operational":
                     started.append(node)
                 node.nmt = "operational"
-            elif command == 0x02:
-                node.nmt = "stopped"
-            elif command == 0x80:
-                node.nmt = "pre-operational"
-            elif command in (0x81, 0x82):
-                node.nmt = "pre-operational"
-                node.state, node.status_flags = State.DISABLED, 0
+            elif command in (0x02, 0x80):
+                node.nmt = "stopped" if command == 0x02 else "pre-operational"
+                if node.state != State.FAULT:  # a fault stays until it is reset
+                    node.state = State.DISABLED  # no commands now: hold the pressures
+            else:  # a reset of some nodes only: their communication and state
+                node.reset()
+                self._configure_defaults(node)
                 self._send(od.HEARTBEAT_BASE + node.node_id, b"\x00")
-            else:
-                self._count_malformed()
-        self._master_seen = time.monotonic()
         if started:
             self._transmit_tpdos(started)  # the host knows the state before the first SYNC
 
-    def _rpdo(self, node: _Node, data: bytes) -> None:
+    def _reset_application(self) -> None:
+        """NMT reset node for every node: the power-on state, the plant's included."""
+        log.info("NMT reset of every node: the power-on state again")
+        if self.reset_seed is not None:
+            self.plant.reset(self.reset_seed)
+        for node in self.nodes.values():
+            node.reset()
+            self._configure_defaults(node)
+        self._master_seen = None
+        for node in self.nodes.values():
+            self._send(od.HEARTBEAT_BASE + node.node_id, b"\x00")  # boot-up
+
+    def _controlled(self, node: Node) -> None:
+        """After a control word: a fault reset clears the error register and says so."""
+        if node.values[(0x1001, 0)] and node.state != State.FAULT:
+            node.values[(0x1001, 0)] = 0
+            self._emcy(node, "reset")
+
+    def _rpdo(self, node: Node, data: bytes) -> None:
         if len(data) != 6:
             self._count_malformed(node)
             return
@@ -242,30 +260,20 @@ class ServoValveUnits:
         agonist, antagonist, control = struct.unpack("<hhH", data)
         node.syncs_without_setpoint = 0
         node.values[(0x6380, 1)], node.values[(0x6380, 2)] = agonist, antagonist
-        self._control(node, control)
+        node.control(control)
 
-    def _control(self, node: _Node, control: int) -> None:
-        rising = control & ~node.last_control
-        node.last_control = control
-        node.values[(0x6040, 0)] = control
-        if node.state == State.FAULT:
-            if rising & ControlBit.FAULT_RESET:
-                node.state = State.DISABLED
-                node.status_flags = 0
-                node.syncs_without_setpoint = 0
-                self._master_seen = time.monotonic()
-                self._emcy(node, "reset")
+    def _sdo(self, node: Node, cob: int, data: bytes, timestamp: float) -> None:
+        if len(data) != 8:
+            self._count_malformed(node)
             return
-        if control & ControlBit.HOLD:
-            node.state = State.HOLD
-        elif control & ControlBit.ENABLE:
-            node.state = State.ACTIVE
-        else:
-            node.state = State.DISABLED
+        if node.nmt == "stopped":  # CiA 301: a stopped node serves no SDO
+            self._count_unexpected()
+            return
+        node.sdo_request(cob, data, timestamp)
 
     def _sync(self, data: bytes) -> None:
         if len(data) > 1:
-            self._count_malformed()
+            self._count_malformed(None)
             return
         self.syncs += 1
         for node in self.nodes.values():
@@ -279,124 +287,55 @@ class ServoValveUnits:
         self._transmit_tpdos()
 
     def _step_plant(self, period: float) -> None:
-        pressures = np.empty(2 * len(self.nodes))
-        current = self.valves.read_pressures().p
-        for node in self.nodes.values():
-            j = node.joint
-            for k, sub in ((0, 1), (1, 2)):
-                raw = node.values[(0x6380, sub)]
-                clamped = min(max(raw, 0), od.COUNTS)
-                flag = StatusBit.CLAMPED_AGONIST if k == 0 else StatusBit.CLAMPED_ANTAGONIST
-                if clamped != raw and not node.status_flags & flag:
-                    node.status_flags |= flag
-                    self._emcy(node, "setpoint_clamped", bytes([sub]))
-                elif clamped == raw:
-                    node.status_flags &= ~flag
-                if node.state == State.ACTIVE:
-                    pressures[2 * j + k] = od.counts_to_pascal(clamped, self.supply)
-                elif node.state == State.FAULT and node.values[(0x2001, 0)] == 1:
-                    pressures[2 * j + k] = 0.0  # vent
-                else:
-                    pressures[2 * j + k] = current[2 * j + k]  # hold
-        self.valves.set_pressures(np.clip(pressures, 0.0, self.supply))
-        self.plant.step(period)
+        for node, sub in self.binding.step(list(self.nodes.values()), period):
+            self._emcy(node, "setpoint_clamped", bytes([sub]))
 
-    def _transmit_tpdos(self, nodes: list[_Node] | None = None) -> None:
-        pressures = self.valves.read_pressures().p
-        angles = self.robot.read_state().q
-        for node in nodes if nodes is not None else self.nodes.values():
-            if node.nmt != "operational":
-                continue
-            j = node.joint
-            actual = [od.pascal_to_counts(pressures[2 * j + k], self.supply) for k in (0, 1)]
-            node.values[(0x6381, 1)], node.values[(0x6381, 2)] = actual
-            position = od.radians_to_counts(float(angles[j]))
-            node.values[(0x6004, 0)] = position
-            status = self._status(node)
-            self._send(od.TPDO1_BASE + node.node_id, struct.pack("<hhH", *actual, status))
-            self._send(od.TPDO2_BASE + node.node_id, struct.pack("<i", position))
-
-    def _status(self, node: _Node) -> int:
-        status = node.state | node.status_flags
-        if node.state == State.FAULT:
-            status |= StatusBit.FAULT
-        if self.malformed:
-            status |= StatusBit.MALFORMED_SEEN
-        node.values[(0x6041, 0)] = status
-        return status
+    def _transmit_tpdos(self, nodes: list[Node] | None = None) -> None:
+        for node, tpdo1, tpdo2 in self.binding.read_back(
+                nodes if nodes is not None else list(self.nodes.values())):
+            self._send(od.TPDO1_BASE + node.node_id, tpdo1)
+            self._send(od.TPDO2_BASE + node.node_id, tpdo2)
 
     def _check_master(self, now: float) -> None:
+        if self._master_seen is None:
+            return  # not monitoring before the master's first heartbeat
         for node in self.nodes.values():
-            consumer = node.values[(0x1016, 1)]
-            timeout = (consumer & 0xFFFF) / 1e3
+            timeout = node.master[1]
             if (timeout and node.state in (State.ACTIVE, State.HOLD)
                     and now - self._master_seen > timeout):
                 self._fault(node, "heartbeat_lost", "the master's heartbeat stopped")
                 node.status_flags |= StatusBit.HEARTBEAT_LOST
 
-    def _fault(self, node: _Node, reason: str, text: str) -> None:
+    def _fault(self, node: Node, reason: str, text: str) -> None:
         if node.state != State.FAULT:
             log.warning("node %d: %s -> FAULT", node.node_id, text)
             node.state = State.FAULT
             node.values[(0x1001, 0)] = 0x01
             self._emcy(node, reason)  # the safe state applies from the next plant step
 
-    def _emcy(self, node: _Node, reason: str, extra: bytes = b"") -> None:
+    def _emcy(self, node: Node, reason: str, extra: bytes = b"") -> None:
         code = od.EMCY_CODES[reason]
         register = 0 if reason == "reset" else 0x01
         payload = struct.pack("<HB", code, register) + extra.ljust(5, b"\x00")[:5]
         self._send(od.EMCY_BASE + node.node_id, payload)
 
-    def _count_malformed(self, node: _Node | None = None) -> None:
+    def _count_malformed(self, node: Node | None) -> None:
+        """One malformed frame; each node it concerns (all, for SYNC and NMT) sends EMCY
+        0x8210 at its first."""
         self.malformed += 1
-        for n in self.nodes.values():
-            n.values[(0x2003, 0)] = self.malformed
-        if node is not None and self.malformed == 1:
-            self._emcy(node, "pdo_length")
+        self._count_in_od(0x2003, self.malformed)
+        for concerned in [node] if node is not None else self.nodes.values():
+            if not concerned.malformed_reported:
+                concerned.malformed_reported = True
+                self._emcy(concerned, "pdo_length")
 
-    def _sdo(self, node: _Node, data: bytes) -> None:
-        if len(data) != 8:
-            self._count_malformed(node)
-            return
-        command = data[0]
-        index, sub = struct.unpack_from("<HB", data, 1)
-        entry = next((o for o in od.OBJECTS if o.index == index and o.subindex == sub), None)
-        header = data[1:4]
-        if entry is None:
-            return self._sdo_abort(node, header, SDO_ABORT_NO_OBJECT)
-        if command == 0x40:  # upload request
-            if (index, sub) == (0x6041, 0):
-                self._status(node)
-            value = node.values[(index, sub)]
-            size = entry.size
-            raw = value.to_bytes(size, "little", signed=entry.signed)
-            response = bytes([0x43 | ((4 - size) << 2)]) + header + raw.ljust(4, b"\x00")
-            return self._send(od.SDO_TX_BASE + node.node_id, response)
-        if command & 0xE0 == 0x20:  # download
-            if entry.access != "rw":
-                return self._sdo_abort(node, header, SDO_ABORT_READ_ONLY)
-            size = 4 - ((command >> 2) & 0x3) if command & 0x1 else 4
-            if command & 0x1 and size != entry.size:
-                return self._sdo_abort(node, header, SDO_ABORT_LENGTH)
-            value = int.from_bytes(data[4:4 + entry.size], "little", signed=entry.signed)
-            if (entry.low is not None and value < entry.low) or (
-                    entry.high is not None and value > entry.high):
-                return self._sdo_abort(node, header, SDO_ABORT_RANGE)
-            if (index, sub) == (0x6040, 0):
-                self._control(node, value)
-            else:
-                node.values[(index, sub)] = value
-            if (index, sub) == (0x1016, 1):
-                # The consumer time counts from its configuration, not from the unit's start:
-                # a host that connects later than the timeout would otherwise fault the unit
-                # between enabling it and its first heartbeat.
-                self._master_seen = time.monotonic()
-            return self._send(od.SDO_TX_BASE + node.node_id, bytes([0x60]) + header + bytes(4))
-        return self._sdo_abort(node, header, SDO_ABORT_COMMAND)
+    def _count_unexpected(self) -> None:
+        self.unexpected += 1
+        self._count_in_od(0x2005, self.unexpected)
 
-    def _sdo_abort(self, node: _Node, header: bytes, code: int) -> None:
-        self._send(od.SDO_TX_BASE + node.node_id, bytes([0x80]) + header
-                   + struct.pack("<I", code))
+    def _count_in_od(self, index: int, count: int) -> None:
+        for node in self.nodes.values():
+            node.values[(index, 0)] = count
 
     def _send(self, cob: int, data: bytes) -> None:
         try:
@@ -408,10 +347,8 @@ class ServoValveUnits:
         return State.NAMES[self.nodes[node_id].state]
 
 
-_NMT_CODE = {"pre-operational": 0x7F, "operational": 0x05, "stopped": 0x04}
-
-
 def describe(units: ServoValveUnits) -> dict[str, Any]:
-    """A summary for logs: states, counters."""
+    """A summary for logs: states and the counters of frames that were no use."""
     return {"states": {nid: units.state_of(nid) for nid in units.nodes},
-            "syncs": units.syncs, "malformed": units.malformed, "unexpected": units.unexpected}
+            "syncs": units.syncs, "malformed": units.malformed, "unexpected": units.unexpected,
+            "undecodable": units.garbage}
