@@ -36,7 +36,7 @@ import canopen
 import numpy as np
 
 from handeye_drivers.can import objects as od
-from handeye_drivers.can.unit import ServoValveUnits, describe
+from handeye_drivers.can.unit import ServoValveUnits
 from handeye_hal.recording import load_log
 from handeye_hal.runner import plant_seed, run_scenario
 from handeye_hal.scenario import load_scenario
@@ -97,7 +97,7 @@ def fuzz(interface: str, channel: str, frames: int, garbage: int, seed: int = 1
         out["send_s"] = time.perf_counter() - start
         time.sleep(0.5)
         attacker.shutdown()
-        out.update(describe(units))
+        out.update(units.summary())
         out["checks"] = checks(interface, channel)
     finally:
         units.close()

@@ -28,10 +28,10 @@ import numpy as np
 
 from handeye_hal.clock import Clock
 from handeye_hal.errors import DeviceOperationError
+from handeye_hal.events import Event
 from handeye_hal.plant import DeviceSet, Steppable
 from handeye_hal.recording import RunRecorder
 from handeye_hal.rig import Rig
-from handeye_hal.scenario import Event
 from handeye_hal.signals import Signal, check_values, qualified
 from handeye_hal.types import Attention, Command, CommandMode, Observation, Reference
 

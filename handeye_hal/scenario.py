@@ -38,11 +38,11 @@ from types import MappingProxyType
 from typing import Any
 
 from handeye_hal.errors import ConfigError, HandeyeError
+from handeye_hal.events import Event, parse_events
 from handeye_hal.overrides import apply_overrides
 from handeye_hal.params import bind_parameters
-from handeye_hal.plant import Plant, check_adjustment
 from handeye_hal.registry import Registry, default_registry
-from handeye_hal.units import Seconds, split_unit
+from handeye_hal.units import Seconds
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -60,14 +60,6 @@ class PluginConfig:
     kind: str
     name: str
     params: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
-
-
-@dataclass(frozen=True)
-class Event:
-    """A change to the plant during a run: at time ``at`` [s], ``plant.adjust(k, v)``."""
-
-    at: float
-    changes: Mapping[str, float]
 
 
 @dataclass(frozen=True)
@@ -194,10 +186,6 @@ def _recording(*, plots: bool = True, flush_interval: Seconds = 0.5) -> None:
     """Schema of the ``[recording]`` table."""
 
 
-def _event(*, at: Seconds, set: dict[str, float]) -> None:
-    """Schema of one ``[[events]]`` table: ``at`` [s] and a table of plant quantities."""
-
-
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
 _SECTIONS = ("plant", "drivers", "controller", "task", "recording", "events", "perception")
 
@@ -293,7 +281,7 @@ def parse_scenario(
     if recording.flush_interval <= 0:
         raise ConfigError("must be > 0 s", path="recording.flush_interval")
     plant_class = registry.load("plants", plant.name) if plant is not None else None
-    events = _events(raw.get("events", []), fields["duration"], plant_class)
+    events = parse_events(raw.get("events", []), fields["duration"], plant_class)
     perception = _perception(raw.get("perception", {}), registry)
     return Scenario(
         plant=plant, drivers=drivers, controller=controller, task=task,
@@ -313,45 +301,6 @@ def _perception(raw: Any, registry: Registry) -> dict[str, PluginConfig]:
                               "_)", path=f"perception.{label}")
         out[label] = _plugin_table(table, f"perception.{label}", "perceivers", registry)
     return out
-
-
-def _events(raw: Any, duration: float, plant: type[Plant] | None) -> tuple[Event, ...]:
-    """``[[events]]``: names and values checked against the plant's ``adjustable``
-    quantities (units and ranges) before anything runs."""
-    if not isinstance(raw, list):
-        raise ConfigError("expected an array of tables ([[events]])", path="events")
-    events = []
-    for i, table in enumerate(raw):
-        path = f"events[{i}]"
-        if not isinstance(table, Mapping):
-            raise ConfigError("expected a table", path=path)
-        if plant is None:
-            raise ConfigError("events change a simulated plant; this scenario has none",
-                              path=path)
-        bound = bind_parameters(_event, table, path=path)
-        if not 0 <= bound["at"] <= duration:
-            raise ConfigError(f"must be in [0, duration] s, got {bound['at']}", path=f"{path}.at")
-        changes = {}
-        for key, value in bound["set"].items():
-            where = f"{path}.set.{key}"
-            name, factor, unit = (key, None, None) if key in plant.adjustable \
-                else split_unit(key)
-            quantity = plant.adjustable.get(name)
-            if quantity is not None and factor is not None and unit != quantity.unit:
-                raise ConfigError(f"the suffix gives {unit}, but {name!r} is in "
-                                  f"{quantity.unit}", path=where)
-            if isinstance(value, bool):
-                value = float(value)
-            if not isinstance(value, (int, float)):
-                raise ConfigError(f"expected a number, got {value!r}", path=where)
-            value = float(value) * (factor or 1.0)
-            try:
-                check_adjustment(plant.__name__, plant.adjustable, name, value)
-            except ConfigError as exc:
-                raise exc.at(where) from exc
-            changes[name] = value
-        events.append(Event(at=bound["at"], changes=MappingProxyType(changes)))
-    return tuple(sorted(events, key=lambda e: e.at))
 
 
 def _plugin(

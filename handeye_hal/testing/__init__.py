@@ -14,14 +14,13 @@ from handeye_hal.testing.conformance import (
     check_task,
     check_valve,
 )
+from handeye_hal.testing.fake_controllers import IdleController, ProportionalJointController
 from handeye_hal.testing.fakes import (
     FakeArmPlant,
     FakeCamera,
     FakeGripper,
     FakeRobot,
     FakeValve,
-    IdleController,
-    ProportionalJointController,
 )
 
 __all__ = [

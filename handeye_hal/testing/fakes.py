@@ -1,4 +1,4 @@
-"""Small, fast fakes of every device, a fake plant and a simple controller.
+"""Small, fast fakes of every device and a fake plant (the fake controllers are beside).
 
 The fake plant ``fake-arm`` has first-order joints. Depending on its options it offers a
 position/velocity-commanded robot, pressure valves (two per joint, agonist and antagonist,
@@ -11,35 +11,28 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from typing import Annotated
 
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
-from handeye_hal.controller import Controller
 from handeye_hal.devices import Camera, Gripper, PressureValve, Robot
 from handeye_hal.errors import ConfigError, SimulationDivergedError
 from handeye_hal.plant import DeviceSet, Plant
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     CameraIntrinsics,
-    Command,
     CommandMode,
     Frame,
     JointCommand,
     JointLimits,
     JointState,
-    Observation,
     PressureState,
-    Reference,
-    RigDescription,
     ValveState,
     ValveStatus,
 )
-from handeye_hal.units import Pascals, Radians, RadiansPerSecond, Seconds, Unit
+from handeye_hal.units import Pascals, Radians, RadiansPerSecond, Seconds
 
-__all__ = ["FakeArmPlant", "FakeCamera", "FakeGripper", "FakeRobot", "FakeValve",
-           "IdleController", "ProportionalJointController"]
+__all__ = ["FakeArmPlant", "FakeCamera", "FakeGripper", "FakeRobot", "FakeValve"]
 
 
 class _State:
@@ -313,62 +306,3 @@ class FakeArmPlant(Plant):
 
     def truth(self) -> dict[str, FloatArray]:
         return {"q": self._state.q.copy()}
-
-
-class ProportionalJointController(Controller):
-    """Follows a joint reference with ``v = dq_ref + gain·(q_ref − q)`` (or position set-points).
-
-    Uses velocity commands when the robot has them, else position set-points; both are
-    clipped to the joint limits. With no joint reference it holds the current position.
-
-    Parameters
-    ----------
-    gain : float
-        Proportional gain [1/s].
-    """
-
-    requires = frozenset({"robot"})
-
-    def __init__(self, rig: RigDescription, *, gain: Annotated[float, Unit("1/s")] = 5.0
-                 ) -> None:
-        super().__init__(rig)
-        if gain <= 0:
-            raise ConfigError(f"must be > 0 1/s, got {gain}", path="gain")
-        if not rig.command_modes:
-            raise ConfigError("the robot accepts no joint commands; choose a controller for "
-                              "its actuators (e.g. pressures)")
-        self.gain = gain
-        self._error = 0.0
-
-    def reset(self, rng: np.random.Generator) -> None:
-        self._error = 0.0
-
-    def step(self, observation: Observation, reference: Reference) -> Command:
-        assert observation.joints is not None  # guaranteed by `requires`
-        limits = self.rig.joint_limits
-        assert limits is not None
-        q = observation.joints.q
-        q_ref = q if reference.q is None else np.clip(reference.q, limits.lower, limits.upper)
-        self._error = float(np.max(np.abs(q_ref - q)))
-        if CommandMode.VELOCITY in self.rig.command_modes:
-            dq_ref = np.zeros_like(q) if reference.dq is None else reference.dq
-            v = np.clip(dq_ref + self.gain * (q_ref - q), -limits.max_velocity,
-                        limits.max_velocity)
-            return Command(joints=JointCommand(CommandMode.VELOCITY, v))
-        return Command(joints=JointCommand(CommandMode.POSITION, q_ref))
-
-    def signals(self) -> tuple[Signal, ...]:
-        return (Signal("max_abs_error", "rad", "largest |q_ref − q| over the joints"),)
-
-    def diagnostics(self) -> dict[str, float]:
-        return {"max_abs_error": self._error}
-
-
-class IdleController(Controller):
-    """Sends nothing: the rig stays as the task leaves it (for checking tasks alone)."""
-
-    def reset(self, rng: np.random.Generator) -> None:
-        """Nothing to forget."""
-
-    def step(self, observation: Observation, reference: Reference) -> Command:
-        return Command()

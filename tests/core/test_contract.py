@@ -100,7 +100,7 @@ class Mover(JointTrajectoryTask):
 def test_direct_runs_before_the_tick_is_sensed(tmp_path):
     scenario = parse_scenario({
         "name": "t", "duration": 0.2, "period": 0.02, "plant": {"name": "fake-arm"},
-        "controller": {"name": "handeye_hal.testing.fakes:IdleController"},
+        "controller": {"name": "handeye_hal.testing.fake_controllers:IdleController"},
         "task": {"name": "tests.core.test_contract:Mover"}})
     from handeye_hal.rig import build
 

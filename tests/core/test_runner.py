@@ -10,7 +10,7 @@ from handeye_hal.errors import ConfigError, SimulationDivergedError
 from handeye_hal.recording import load_log
 from handeye_hal.runner import run_scenario
 from handeye_hal.scenario import load_scenario
-from handeye_hal.testing import fakes
+from handeye_hal.testing import fake_controllers, fakes
 
 from ..conftest import SCENARIOS
 
@@ -52,7 +52,7 @@ def test_same_seed_same_log_other_seed_differs(tmp_path):
 
 def test_interrupted_run_keeps_what_was_recorded(tmp_path, monkeypatch):
     calls = {"n": 0}
-    original = fakes.ProportionalJointController.step
+    original = fake_controllers.ProportionalJointController.step
 
     def interrupting(self, observation, reference):
         calls["n"] += 1
@@ -60,7 +60,7 @@ def test_interrupted_run_keeps_what_was_recorded(tmp_path, monkeypatch):
             raise KeyboardInterrupt
         return original(self, observation, reference)
 
-    monkeypatch.setattr(fakes.ProportionalJointController, "step", interrupting)
+    monkeypatch.setattr(fake_controllers.ProportionalJointController, "step", interrupting)
     result = run_scenario(load_scenario(SCENARIOS / "quickstart.toml"), tmp_path / "run",
                           progress=False)
     assert result.status == "interrupted" and result.ticks == 39

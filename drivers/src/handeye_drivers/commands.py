@@ -55,7 +55,7 @@ def _eds(args: argparse.Namespace) -> int:
 def _serve(args: argparse.Namespace) -> int:
     import can
 
-    from handeye_drivers.can.unit import ServoValveUnits, describe
+    from handeye_drivers.can.unit import ServoValveUnits
     from handeye_hal.runner import plant_seed
     from handeye_hal.scenario import apply_overrides
 
@@ -87,7 +87,7 @@ def _serve(args: argparse.Namespace) -> int:
         while not stop.wait(0.2):
             pass
     finally:
-        summary = describe(units)
+        summary = units.summary()
         units.close()
         bus.shutdown()
         plant.close()

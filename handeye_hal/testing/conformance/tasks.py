@@ -26,7 +26,7 @@ from handeye_hal.testing.conformance.report import Report, require
 
 __all__ = ["check_task"]
 
-IDLE = "handeye_hal.testing.fakes:IdleController"
+IDLE = "handeye_hal.testing.fake_controllers:IdleController"
 
 
 def _target(factory: Callable[..., Task]) -> str:

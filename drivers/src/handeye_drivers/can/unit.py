@@ -29,7 +29,7 @@ from handeye_drivers.can.objects import State, StatusBit
 from handeye_hal.errors import DeviceInitializationError, HandeyeError
 from handeye_hal.plant import Plant
 
-__all__ = ["ServoValveUnits", "describe"]
+__all__ = ["ServoValveUnits"]
 
 log = logging.getLogger(__name__)
 
@@ -79,6 +79,7 @@ class ServoValveUnits:
         for node in self.nodes.values():
             self._configure_defaults(node)
         self.syncs = 0
+        self._first_id = node_ids[0]  # all nodes share period, heartbeat, master
         self._own_ids = {base + nid for nid in self.nodes for base in
                          (od.TPDO1_BASE, od.TPDO2_BASE, od.SDO_TX_BASE, od.HEARTBEAT_BASE,
                           od.EMCY_BASE)}
@@ -168,13 +169,10 @@ class ServoValveUnits:
 
     @property
     def period(self) -> float:
-        return self._first().values[(0x2004, 0)] / 1e6
-
-    def _first(self) -> Node:
-        return next(iter(self.nodes.values()))
+        return self.nodes[self._first_id].values[(0x2004, 0)] / 1e6
 
     def _heartbeat_time(self) -> float:
-        return max(self._first().values[(0x1017, 0)], 10) / 1e3
+        return max(self.nodes[self._first_id].values[(0x1017, 0)], 10) / 1e3
 
     # -- frames ---------------------------------------------------------------------------
     def handle(self, message: can.Message) -> None:
@@ -191,7 +189,7 @@ class ServoValveUnits:
                 self._nmt(data)
             elif cob == od.SYNC:
                 self._sync(data)
-            elif cob == od.HEARTBEAT_BASE + self._first().master[0]:
+            elif cob == od.HEARTBEAT_BASE + self.nodes[self._first_id].master[0]:
                 self._master_heartbeat(data)
             elif cob - od.RPDO1_BASE in self.nodes:
                 self._rpdo(self.nodes[cob - od.RPDO1_BASE], data)
@@ -238,11 +236,10 @@ class ServoValveUnits:
         log.info("NMT reset of every node: the power-on state again")
         if self.reset_seed is not None:
             self.plant.reset(self.reset_seed)
+        self._master_seen = None
         for node in self.nodes.values():
             node.reset()
             self._configure_defaults(node)
-        self._master_seen = None
-        for node in self.nodes.values():
             self._send(od.HEARTBEAT_BASE + node.node_id, b"\x00")  # boot-up
 
     def _controlled(self, node: Node) -> None:
@@ -346,9 +343,8 @@ class ServoValveUnits:
     def state_of(self, node_id: int) -> str:
         return State.NAMES[self.nodes[node_id].state]
 
-
-def describe(units: ServoValveUnits) -> dict[str, Any]:
-    """A summary for logs: states and the counters of frames that were no use."""
-    return {"states": {nid: units.state_of(nid) for nid in units.nodes},
-            "syncs": units.syncs, "malformed": units.malformed, "unexpected": units.unexpected,
-            "undecodable": units.garbage}
+    def summary(self) -> dict[str, Any]:
+        """For logs: the nodes' states and the counters of frames that were no use."""
+        return {"states": {nid: self.state_of(nid) for nid in self.nodes},
+                "syncs": self.syncs, "malformed": self.malformed,
+                "unexpected": self.unexpected, "undecodable": self.garbage}
