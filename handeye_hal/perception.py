@@ -40,6 +40,8 @@ class Perceiver(ABC):
     """
 
     attends: bool = False
+    conformance: Mapping[str, Any] = MappingProxyType({})
+    """Parameters for the conformance checker, whose fake camera has 80 × 64 px frames."""
 
     def reset(self, camera: CameraIntrinsics, rng: np.random.Generator) -> None:
         """Start a run with frames of ``camera``; ``rng`` for any randomness.

@@ -16,7 +16,7 @@ from handeye_hal.plotting import plot_standard
 from handeye_hal.recording import load_log
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.rig import construct
-from handeye_hal.runner import score
+from handeye_hal.runner import export, score
 from handeye_hal.scenario import load_scenario
 
 __all__ = ["rescore"]
@@ -29,7 +29,7 @@ def rescore(directory: str | Path, *, write: bool = True, plots: bool = False,
     Parameters
     ----------
     write : bool
-        Replace ``metrics.json`` with them.
+        Replace ``metrics.json`` with them, and the task's exported data (``data/``).
     plots : bool
         Draw ``plots/`` again as well.
 
@@ -51,6 +51,8 @@ def rescore(directory: str | Path, *, write: bool = True, plots: bool = False,
     if write:
         clean = {k: (v if math.isfinite(v) else None) for k, v in metrics.items()}
         (directory / "metrics.json").write_text(json.dumps(clean, indent=2) + "\n")
+        if log.rows:
+            export(task, log, directory)
     if plots and log.rows > 1:
         plot_standard(log, directory / "plots", scenario.name)
         task.plot(log, directory / "plots")

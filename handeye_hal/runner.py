@@ -201,6 +201,8 @@ def _finish(recorder: RunRecorder, rig: Rig | None, scenario: Scenario, director
         recorder.write_metrics(metrics)
     except OSError as exc:
         log.error("metrics.json could not be written: %s", exc, extra=quiet)
+    if run_log.rows:
+        export(rig.task, run_log, directory, quiet)
     if hurry.is_set():
         log.warning("asked again to stop: the plots are left out")
     elif scenario.recording.plots and run_log.rows > 1:
@@ -211,6 +213,19 @@ def _finish(recorder: RunRecorder, rig: Rig | None, scenario: Scenario, director
         except Exception as exc:
             log.warning("plotting failed: %s", exc, extra=quiet)
     return metrics
+
+
+def export(task: Task, run_log: RunLog, directory: Path, quiet: dict[str, bool] | None = None
+           ) -> list[Path]:
+    """Write the task's data products into ``<directory>/data``; never raises."""
+    own = {s.name for s in qualified("task", task.signals())}
+    view = run_log.visible_to(f"task {type(task).__name__}",
+                              STANDARD_SIGNALS | task.reads | own)
+    try:
+        return task.export(view, directory / "data")
+    except Exception as exc:
+        log.warning("the task's data could not be exported: %s", exc, extra=quiet or {})
+        return []
 
 
 @contextlib.contextmanager

@@ -109,3 +109,9 @@ class Task(ABC):
     def plot(self, log: RunLog, directory: Path) -> list[Path]:
         """Write task-specific PNG plots into ``directory``; return their paths."""
         return []
+
+    def export(self, log: RunLog, directory: Path) -> list[Path]:
+        """Write the run's data products for later runs into ``directory`` (``data/`` of
+        the run directory) in open formats, from ``log`` alone (so ``handeye metrics``
+        can write them again); return their paths. The default: none."""
+        return []

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from typing import Annotated, Any
 
 __all__ = [
-    "UNIT_SUFFIXES", "Hertz", "Kilograms", "Meters", "MetersPerSecond",
+    "UNIT_SUFFIXES", "Hertz", "Kilograms", "KilogramsPerSecond", "Meters", "MetersPerSecond",
     "MetersPerSecond2", "Pascals", "Radians", "RadiansPerSecond", "RadiansPerSecond2",
     "Seconds", "Unit", "declared_unit", "split_unit",
 ]
@@ -43,6 +43,7 @@ MetersPerSecond = Annotated[float, Unit("m/s")]
 MetersPerSecond2 = Annotated[float, Unit("m/s^2")]
 Pascals = Annotated[float, Unit("Pa")]
 Kilograms = Annotated[float, Unit("kg")]
+KilogramsPerSecond = Annotated[float, Unit("kg/s")]
 Hertz = Annotated[float, Unit("Hz")]
 
 UNIT_SUFFIXES: dict[str, tuple[float, str]] = {
@@ -63,6 +64,7 @@ UNIT_SUFFIXES: dict[str, tuple[float, str]] = {
     "bar": (1e5, "Pa"),
     "mbar": (1e2, "Pa"),
     "g": (1e-3, "kg"),
+    "g_s": (1e-3, "kg/s"),
     "khz": (1e3, "Hz"),
     "kbit_s": (1e3, "bit/s"),
 }

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import inspect
 import logging
 import signal
 import threading
 from typing import Any
 
-from handeye_hal.errors import DeviceInitializationError, HandeyeError
+from handeye_hal.errors import ConfigError, DeviceInitializationError, HandeyeError
 from handeye_hal.params import bind_parameters
 from handeye_hal.registry import default_registry
 
@@ -25,7 +26,8 @@ def register_valve(subparsers: Any) -> None:
         "serve", help="run the units with their plant until stopped (SIGINT/SIGTERM)",
         description="Run one CANopen servo-valve node per joint of a plant on a CAN bus.")
     serve.add_argument("--plant", default="softarm", help="registered plant (default softarm)")
-    serve.add_argument("--joints", type=int, default=1, help="active joints (default 1)")
+    serve.add_argument("--joints", type=int, help="active joints, for plants with joints "
+                                                  "(default 1)")
     serve.add_argument("--interface", required=True, help="python-can interface, e.g. "
                                                           "socketcan, virtual, udp_multicast")
     serve.add_argument("--channel", required=True, help="python-can channel, e.g. vcan0")
@@ -60,7 +62,10 @@ def _serve(args: argparse.Namespace) -> int:
     from handeye_hal.scenario import apply_overrides
 
     factory = default_registry.load("plants", args.plant)
-    values = apply_overrides({"joints": args.joints}, args.set)
+    takes_joints = "joints" in inspect.signature(factory).parameters
+    if args.joints is not None and not takes_joints:
+        raise ConfigError(f"plant {args.plant!r} has no joints to choose; leave out --joints")
+    values = apply_overrides({"joints": args.joints or 1} if takes_joints else {}, args.set)
     plant = factory(**bind_parameters(factory, values, path="plant"))
     plant.reset(plant_seed(args.seed))
     try:

@@ -59,8 +59,8 @@ def check_plugin(kind: str, name: str, registry: Registry | None = None) -> Repo
         return check_controller(factory)
     if kind == "tasks":
         return check_task(factory, registry=registry)
-    if kind == "perceivers":
-        return check_perceiver(factory, params)
+    if kind == "perceivers":  # its own parameters for the fake camera's small frames
+        return check_perceiver(factory, {**params, **factory.conformance})
     if kind == "drivers":
         return check_driver(factory(**params))
     raise ConfigError(f"no conformance checker for {kind!r}")

@@ -44,14 +44,18 @@ log = logging.getLogger(__name__)
 
 
 class CanPressureValve(PressureValve):
-    """The valve channels of all nodes: RPDO set-points out, TPDO pressures in."""
+    """The valve channels of all nodes: RPDO set-points out, TPDO pressures in; two per
+    node (``<joint>.agonist``, ``.antagonist``) or one (named as given)."""
 
-    def __init__(self, link: CanLink, supply: float, joints: tuple[str, ...]) -> None:
+    def __init__(self, link: CanLink, supply: float, joints: tuple[str, ...],
+                 per_node: int = 2) -> None:
         super().__init__("can-valve")
         self.link = link
         self.supply = supply
+        self.per_node = per_node
         self._channels = tuple(f"{j}.{side}" for j in joints for side in ("agonist",
-                                                                          "antagonist"))
+                                                                          "antagonist")) \
+            if per_node == 2 else joints
         self._control = ControlBit.ENABLE
 
     @property
@@ -67,18 +71,20 @@ class CanPressureValve(PressureValve):
         return 11
 
     def _write_pressures(self, pressures: FloatArray) -> None:
+        per = self.per_node
         for k, nid in enumerate(self.link.node_ids):
-            counts = [od.pascal_to_counts(p, self.supply) for p in pressures[2 * k:2 * k + 2]]
+            counts = [od.pascal_to_counts(p, self.supply) for p in pressures[per * k:per * k + per]]
+            counts += [0] * (2 - per)
             self.link.send(od.RPDO1_BASE + nid, struct.pack("<hhH", *counts, self._control))
 
     def _read_pressures(self) -> PressureState:
-        p = np.empty(2 * len(self.link.node_ids))
+        per = self.per_node
+        p = np.empty(per * len(self.link.node_ids))
         stamp = 0.0
         for k, nid in enumerate(self.link.node_ids):
             stamp, data = self.link.latest(od.TPDO1_BASE + nid)
-            agonist, antagonist, _ = struct.unpack("<hhH", data)
-            p[2 * k] = od.counts_to_pascal(agonist, self.supply)
-            p[2 * k + 1] = od.counts_to_pascal(antagonist, self.supply)
+            sides = struct.unpack("<hhH", data)[:per]
+            p[per * k:per * k + per] = [od.counts_to_pascal(c, self.supply) for c in sides]
         return PressureState(t=stamp, p=p)
 
     def _status(self) -> ValveStatus:
@@ -89,7 +95,7 @@ class CanPressureValve(PressureValve):
             if word & od.StatusBit.FAULT:
                 faults.append(f"node {nid}: fault (status 0x{word:04X})")
             clamped += [bool(word & od.StatusBit.CLAMPED_AGONIST),
-                        bool(word & od.StatusBit.CLAMPED_ANTAGONIST)]
+                        bool(word & od.StatusBit.CLAMPED_ANTAGONIST)][:self.per_node]
         worst = max(states)
         state = {0: ValveState.DISABLED, 1: ValveState.HOLD, 2: ValveState.ACTIVE,
                  3: ValveState.FAULT}[worst]
@@ -147,9 +153,13 @@ class CanValveDriver(Driver, Steppable):
         python-can bus arguments (e.g. ``virtual``/``vcan0``, ``socketcan``/``vcan0``,
         ``udp_multicast``/``239.74.163.2``).
     node_ids : tuple of int
-        One node per joint.
+        One node per joint (or per channel).
     joint_names : tuple of str
-        Names for the channels (``<joint>.agonist``); default ``node<N>``.
+        Names for the channels (``<joint>.agonist``, or the channels' own names with one
+        channel per node); default ``node<N>``.
+    channels_per_node : 1 or 2
+        Two for units that drive a joint's two tubes (the SoftArm), one for units that
+        each drive one channel (the soft manipulator's chambers).
     bitrate : int
         Bus bitrate [bit/s] (for real buses and the bus-load figure).
     lockstep : bool
@@ -175,6 +185,7 @@ class CanValveDriver(Driver, Steppable):
 
     def __init__(self, *, interface: str = "virtual", channel: str = "handeye",
                  node_ids: tuple[int, ...] = (1,), joint_names: tuple[str, ...] = (),
+                 channels_per_node: Literal[1, 2] = 2,
                  bitrate: int = 1_000_000, lockstep: bool = True, period: Seconds = 0.02,
                  watchdog_periods: int = 10, safe_state: Literal["hold", "vent"] = "hold",
                  heartbeat_time: Seconds = 0.1, master_timeout: Seconds = 0.5,
@@ -199,7 +210,7 @@ class CanValveDriver(Driver, Steppable):
             supply = self.link.configure(
                 watchdog_periods=watchdog_periods, safe_state=1 if safe_state == "vent" else 0,
                 period=period, heartbeat_time=heartbeat_time, master_timeout=master_timeout)
-            self.valves = CanPressureValve(self.link, supply, self.joints)
+            self.valves = CanPressureValve(self.link, supply, self.joints, channels_per_node)
             if not lockstep:
                 self.link.network.sync.start(period)
                 self._heartbeat = self.link.network.send_periodic(

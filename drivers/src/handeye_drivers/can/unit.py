@@ -1,4 +1,4 @@
-"""The virtual servo-valve units: one CANopen node per joint, bound to a plant.
+"""The virtual servo-valve units: one CANopen node per joint (or chamber), bound to a plant.
 
 The unit reads every frame from a python-can bus itself and dispatches it: NMT, SYNC, the
 configured master's heartbeat (the only thing that feeds its watchdog), RPDOs, and SDO
@@ -42,10 +42,11 @@ class ServoValveUnits:
     Parameters
     ----------
     plant : Plant
-        Must offer a ``PressureValve`` with two channels per joint and a ``Robot``.
+        Must offer a ``PressureValve``: with a ``Robot``, two channels per joint (one
+        unit per joint); without, one unit per channel (:mod:`~handeye_drivers.can.binding`).
     bus : can.BusABC
     node_ids : list of int, optional
-        One per joint (default 1..N).
+        One per unit (default 1..N).
     lockstep : bool
         Advance the plant by one period per SYNC (else on the unit's own clock).
     period : float
@@ -60,7 +61,7 @@ class ServoValveUnits:
                  reset_seed: int | None = None) -> None:
         self.plant = plant
         self.binding = PlantBinding(plant)
-        n = self.binding.robot.n_joints
+        n = self.binding.units
         node_ids = node_ids or list(range(1, n + 1))
         if len(node_ids) != n or len(set(node_ids)) != n or not all(1 <= i <= 127
                                                                     for i in node_ids):
