@@ -21,6 +21,7 @@ SHORTENED = {
     "learn-reaction-time": ["duration=300.0"],
     "softarm-sine-network": ["duration=100.0"],
     "softarm-adaptation": ["duration=200.0"],  # the payload changes at 151 s
+    "soft-manipulator-explore": ["task.samples=20"],
 }
 NEEDS_UNITS = {"softarm-sine-pid-can"}
 SCENARIO_NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml") if p.stem not in NEEDS_UNITS)

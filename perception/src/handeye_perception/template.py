@@ -7,8 +7,8 @@ previous frame in the new one (normalised cross-correlation, eq. 6-7;
 (the estimate is chained, as in the paper). Targets are points picked in the first
 frame: a template around each is cut there and found again in every frame, near where
 the last position plus the frame's motion puts it; a target that is not found (score
-below ``min_score``, or outside the image) keeps that dead-reckoned position and is
-reported not visible.
+below ``min_score``) or whose template would stick out of the frame there keeps that
+dead-reckoned position and is reported not visible.
 
 All positions are relative to the image centre (x right, y down) [px], as for ``blob``.
 """
@@ -45,7 +45,9 @@ class TemplatePerceiver(Perceiver):
     Parameters
     ----------
     block : int
-        Side of the block matched between frames [px] (cut at the image centre).
+        Side of the block matched between frames [px] (cut at the image centre). The paper
+        gives none; 64 px, measured on the soft manipulator's frames turned 5° between
+        them: 1.4 px of error against 2.5 px with 100 px blocks (benchmarks/vision.py).
     search : int
         Margin around the block's place searched in the next frame [px]; 0 searches the
         whole frame (the paper).
@@ -70,7 +72,7 @@ class TemplatePerceiver(Perceiver):
     conformance = MappingProxyType({"block": 24, "target_block": 16, "target_search": 8,
                                     "targets": [[0.0, 0.0], [-20.0, 10.0]]})
 
-    def __init__(self, *, block: int = 100, search: int = 0,
+    def __init__(self, *, block: int = 64, search: int = 0,
                  method: Literal["ccorr_normed", "ccoeff_normed"] = "ccorr_normed",
                  subpixel: bool = True, targets: Sequence[Sequence[float]] = (),
                  target_block: int = 100, target_search: int = 60,
@@ -170,6 +172,8 @@ class TemplatePerceiver(Perceiver):
             self._positions = self._positions + motion
         for i, template in enumerate(self._templates):
             x0, y0 = (centre + self._positions[i]).astype(int) - half
+            if not (0 <= x0 <= grey.shape[1] - 2 * half and 0 <= y0 <= grey.shape[0] - 2 * half):
+                continue  # out of view: dead-reckoned only
             m = self.target_search
             found = match(grey, template, (x0 - m, y0 - m, x0 + 2 * half + m,
                                            y0 + 2 * half + m),

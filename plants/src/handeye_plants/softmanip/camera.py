@@ -80,7 +80,7 @@ class TipCamera:
         self._rays = np.stack([u, v, np.ones_like(u)], axis=-1) @ k_inv.T  # (G, G, 3)
         self._ray_norms = np.linalg.norm(self._rays, axis=-1)
         self._k_inv = k_inv
-        self._bank: np.ndarray | None = None
+        self._bank: tuple[np.ndarray, np.ndarray] | None = None
 
     def ray_depths(self, rotation: FloatArray, position: FloatArray) -> FloatArray:
         """Distance along each lattice ray to the plane [m] (inf where it misses)."""
@@ -112,10 +112,12 @@ class TipCamera:
             image = self._light(image, depths, rotation)
         if self.effects.blur:
             sigma = 0.5 + _defocus(centre)
-            image = cv2.GaussianBlur(image, (0, 0), sigma)
+            image = cv2.GaussianBlur(image, (3, 3) if sigma < 0.8 else (0, 0), sigma)
         if self.effects.noise and noise is not None and self._bank is not None:
-            k, dy, dx = noise.integers(len(self._bank)), *noise.integers(0, BANK_MARGIN, 2)
-            image = cv2.add(image, self._bank[k, dy:dy + SIZE, dx:dx + SIZE], dtype=cv2.CV_8U)
+            k, dy, dx = noise.integers(len(self._bank[0])), *noise.integers(0, BANK_MARGIN, 2)
+            window = (k, slice(dy, dy + SIZE), slice(dx, dx + SIZE))
+            # + and − parts in uint8, each a saturating add: 6× faster than one int16 add
+            image = cv2.subtract(cv2.add(image, self._bank[0][window]), self._bank[1][window])
         return image
 
     def seed_noise(self, rng: np.random.Generator) -> None:
@@ -124,8 +126,9 @@ class TipCamera:
         independent between frames (two frames share a window with chance 1/(4·128²)),
         at a tenth of the cost of fresh draws (1.7 ms per frame)."""
         shape = (BANK_FIELDS, SIZE + BANK_MARGIN, SIZE + BANK_MARGIN, 3)
-        self._bank = np.round(rng.normal(0.0, self.effects.noise_sigma, shape)
-                              ).astype(np.int16)
+        field = np.clip(np.round(rng.normal(0.0, self.effects.noise_sigma, shape)), -255, 255)
+        self._bank = (np.maximum(field, 0).astype(np.uint8),
+                      np.maximum(-field, 0).astype(np.uint8))
 
     def _misses(self, rotation: FloatArray, position: FloatArray) -> np.ndarray:
         """Pixels whose ray does not meet the plane in front of the camera (SIZE, SIZE)."""
@@ -145,9 +148,10 @@ class TipCamera:
         reference = float(irradiance[GRID // 2, GRID // 2])
         nominal = 1.0 / NOMINAL_DISTANCE**2
         gain = 1.0 / min(max(reference, nominal / 4), nominal * 4)
-        lattice = (irradiance * gain).astype(np.float32)
+        # as uint8 in units of 1/128 (gains up to 2): a uint8 product is twice as fast
+        lattice = np.clip(np.round(irradiance * gain * 128.0), 0.0, 255.0).astype(np.uint8)
         light = cv2.resize(lattice, (SIZE, SIZE), interpolation=cv2.INTER_LINEAR)
-        return cv2.multiply(image, cv2.merge([light, light, light]), dtype=cv2.CV_8U)
+        return cv2.multiply(image, cv2.merge([light, light, light]), scale=1.0 / 128.0)
 
 
 def _defocus(distance: float) -> float:

@@ -118,7 +118,7 @@ class ExploreTask(Task):
         self._sequence = -1
         self._tip: FloatArray | None = None
         self._anchor = self._view_centre()  # the scene point at the centre at the last rest
-        self._out: dict[str, ArrayLike] = {}
+        self._out: dict[str, ArrayLike] = self._nothing(math.inf)
         self.views: list[tuple[float, np.ndarray]] = []
 
     def reference(self, t: float) -> Reference:
@@ -140,12 +140,15 @@ class ExploreTask(Task):
         speed = math.inf if self._tip is None else float(np.linalg.norm(tip - self._tip)) / dt
         self._tip = tip
         held = t - self._since
-        self._out = {"sample": math.nan, "actuation": self._a.copy(), "tip_speed": speed,
-                     "dz": np.full(2, np.nan), "dz_truth": np.full(2, np.nan),
-                     "rest": math.nan}
+        self._out = self._nothing(speed)
         if held + 1e-9 >= self.max_hold or (held + 1e-9 >= self.min_hold and
                                             speed < self.settle_speed):
             self._record(t, held, frame)
+
+    def _nothing(self, speed: float) -> dict[str, ArrayLike]:
+        """This tick's signals when it records no sample."""
+        return {"sample": math.nan, "actuation": self._a.copy(), "tip_speed": speed,
+                "dz": np.full(2, np.nan), "dz_truth": np.full(2, np.nan), "rest": math.nan}
 
     def _record(self, t: float, held: float, frame: Any) -> None:
         truth_dz = np.full(2, np.nan)

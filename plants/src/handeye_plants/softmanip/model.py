@@ -163,6 +163,11 @@ class BodyModel:
         settings.timeIntegration.endTime = step
         settings.timeIntegration.generalizedAlpha.spectralRadius = spectral_radius
         settings.timeIntegration.newton.useModifiedNewton = True
+        # angles to 1e-8 rad are plenty; the default 1e-8 relative costs 20 % more. The
+        # solver halves its step where Newton fails (a sudden full bend, a dropped load).
+        settings.timeIntegration.newton.relativeTolerance = 1e-5
+        settings.timeIntegration.newton.absoluteTolerance = 1e-8
+        settings.timeIntegration.adaptiveStep = True
         return settings
 
     # -- inputs -------------------------------------------------------------------------
@@ -194,12 +199,18 @@ class BodyModel:
 
     def set_gravity(self, gravity: FloatArray) -> None:
         """Gravity in the base frame [m/s²] (the mount's orientation)."""
-        self._gravity = np.asarray(gravity, dtype=float)
+        gravity = np.asarray(gravity, dtype=float)
+        if np.array_equal(gravity, self._gravity):
+            return
+        self._gravity = gravity
         self._mbs.SetObjectParameter(self._tree, "gravity", list(self._gravity))
 
     def set_push(self, segment: int, force: FloatArray) -> None:
         """An external force [N] in the base frame on the link of joint ``segment``."""
-        self._push = (segment, np.asarray(force, dtype=float))
+        force = np.asarray(force, dtype=float)
+        if segment == self._push[0] and np.array_equal(force, self._push[1]):
+            return
+        self._push = (segment, force)
         forces = [[0.0, 0.0, 0.0]] * self.n
         forces[3 * segment + 2] = list(self._push[1])
         self._mbs.SetObjectParameter(self._tree, "linkForces", exu.Vector3DList(forces))

@@ -108,9 +108,9 @@ class SoftManipulatorPlant(Plant):
         if not 0.01 <= scene_distance <= 0.3:
             raise ConfigError(f"must be in [0.01, 0.3] m, got {scene_distance}",
                               path="scene_distance")
-        if step > 0.01:
-            raise ConfigError(f"must be at most 0.01 s (the implicit solver's Newton "
-                              f"iteration fails to converge beyond), got {step}", path="step")
+        if step > 0.005:
+            raise ConfigError(f"must be at most 0.005 s (at 0.01 s a full-pressure step is "
+                              f"19 mm off the reference at the tip), got {step}", path="step")
         self.body = SoftBody(bending_stiffness=bending_stiffness, segments=segments)
         self.initial_mount, self.initial_payload = mount_angle, payload
         self.payload_rate, self.max_pressure = payload_rate, max_pressure
@@ -151,25 +151,26 @@ class SoftManipulatorPlant(Plant):
         self.model.set_state(state["angles"], state["velocities"], 0.0)
         self._apply_inputs(self.chamber_pressures)
         self._frame: Frame | None = None
+        self._pose: tuple[FloatArray, FloatArray] | None = None
         self._previous_centre = np.full(2, np.nan)  # the last frame's view centre [m]
         self._frame_motion = np.full(2, np.nan)
         self._last_sequence = -2
 
     def step(self, dt: float) -> None:
-        substeps = max(1, round(dt / self.model.step_size))
-        h = dt / substeps
-        decay = math.exp(-h / self.tau)
-        mean_weight = self.tau / h * (1.0 - decay)  # mean of the exponential over h
-        for k in range(substeps):
-            start = self.chamber_pressures
-            gap = start - self._commanded
-            self.chamber_pressures = self._commanded + gap * decay
-            towards = self._payload_target - self.payload
-            self.payload += float(np.clip(towards, -self.payload_rate * h,
-                                          self.payload_rate * h))
-            self._apply_inputs(self._commanded + gap * mean_weight)
-            self.model.advance(h, restart=k == 0)
+        """Advance ``dt`` [s]: the chambers' pressures approach their set-points (first
+        order), the payload its target (at ``payload_rate``), and the body moves under the
+        chambers' mean pressure over ``dt`` (one solver call per control period: the
+        in-period path of a 80 ms response changes the tip by < 0.05 mm)."""
+        decay = math.exp(-dt / self.tau)
+        mean_weight = self.tau / dt * (1.0 - decay)  # mean of the exponential over dt
+        gap = self.chamber_pressures - self._commanded
+        towards = self._payload_target - self.payload
+        self.payload += float(np.clip(towards, -self.payload_rate * dt, self.payload_rate * dt))
+        self._apply_inputs(self._commanded + gap * mean_weight)
+        self.model.advance(dt)
+        self.chamber_pressures = self._commanded + gap * decay
         self._time += dt
+        self._pose = None
 
     def get_state(self) -> dict[str, FloatArray]:
         return {**self.model.get_state(), "time": np.array([self._time]),
@@ -198,6 +199,7 @@ class SoftManipulatorPlant(Plant):
                              float(state["model_time"][0]))
         self._apply_inputs(self.chamber_pressures)
         self._frame = None
+        self._pose = None
 
     def signals(self) -> tuple[Signal, ...]:
         xyz = ("x", "y", "z")
@@ -244,16 +246,18 @@ class SoftManipulatorPlant(Plant):
 
     # -- geometry -------------------------------------------------------------------------
     def twist(self) -> float:
-        """The body's twist, summed over its joints [rad] (the helices', gravity's)."""
+        """The body's twist, summed over its joints [rad] (the helices', the loads')."""
         return float(np.sum(self.model.angles()[2::3]))
 
     def camera_pose(self) -> tuple[FloatArray, FloatArray]:
         """(R (3, 3), p (3,)): the camera's axes (x right, y down, z forward) and position
         in the base frame [m]: the tip's frame."""
-        angles = self.model.angles().reshape(-1, 3)
-        points, rotation = chain_poses(self.body, angles,
-                                       self.body.elongation(self.chamber_pressures))
-        return rotation, points[-1]
+        if self._pose is None:  # computed once per state
+            angles = self.model.angles().reshape(-1, 3)
+            points, rotation = chain_poses(self.body, angles,
+                                           self.body.elongation(self.chamber_pressures))
+            self._pose = (rotation, points[-1])
+        return self._pose[0].copy(), self._pose[1].copy()
 
     def body_points(self) -> FloatArray:
         """Base, joints and tip (segments + 2, 3) [m], for plots."""
