@@ -42,8 +42,9 @@ class Controller(ABC):
     requires: frozenset[str] = frozenset()
     conformance: Mapping[str, Any] = {}
     """How the conformance checker builds this controller's fake rig: ``joints`` (count),
-    ``perception`` (label -> perceiver table, e.g. ``{"object": {"name": "blob"}}``) and
-    ``parameters`` (values for a quick check)."""
+    ``perception`` (label -> perceiver table, e.g. ``{"object": {"name": "blob"}}``),
+    ``parameters`` (values for a quick check) and ``target`` (the ``Reference.target``
+    to give, for a controller that reads one of its own form)."""
 
     def __init__(self, rig: RigDescription) -> None:
         missing = self.requires - rig.capabilities

@@ -32,6 +32,20 @@ def all_devices_closed(monkeypatch: pytest.MonkeyPatch) -> Iterator[None]:
     assert not left_open, f"devices left open: {left_open}"
 
 
+@pytest.fixture(scope="session")
+def soft_exploration(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small exploration set of the soft manipulator (600 rests, about a minute), as
+    soft-manipulator-explore writes it: the pre-training set of the servo scenarios."""
+    from handeye_hal.runner import run_scenario
+    from handeye_hal.scenario import load_scenario
+
+    out = tmp_path_factory.mktemp("soft-explore") / "run"
+    scenario = load_scenario(SCENARIOS / "soft-manipulator-explore.toml",
+                             ["task.samples=600", "recording.plots=false"])
+    assert run_scenario(scenario, out, progress=False).status == "completed"
+    return out / "data" / "explore.npz"
+
+
 @pytest.fixture
 def scenario_file(tmp_path: Path):  # type: ignore[no-untyped-def]
     """Write a scenario from text and return its path."""

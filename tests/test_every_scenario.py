@@ -22,7 +22,12 @@ SHORTENED = {
     "softarm-sine-network": ["duration=100.0"],
     "softarm-adaptation": ["duration=200.0"],  # the payload changes at 151 s
     "soft-manipulator-explore": ["task.samples=20"],
+    "soft-point-to-point": ["duration=20.0"],
+    "soft-infinity-scarce": ["duration=30.0"],
 }
+PRETRAINED = {"soft-point-to-point", "soft-fixation-push", "soft-infinity-scarce",
+              "soft-infinity-load"}
+"""Servo scenarios pre-trained on an exploration run: given the session's small one."""
 NEEDS_UNITS = {"softarm-sine-pid-can"}
 SCENARIO_NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml") if p.stem not in NEEDS_UNITS)
 
@@ -34,8 +39,11 @@ def same(a, b):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIO_NAMES)
-def test_the_scenario_runs_and_rescores_to_the_same_metrics(name, tmp_path):
-    scenario = load_scenario(SCENARIOS / f"{name}.toml", SHORTENED.get(name, []))
+def test_the_scenario_runs_and_rescores_to_the_same_metrics(name, tmp_path, request):
+    overrides = list(SHORTENED.get(name, []))
+    if name in PRETRAINED:
+        overrides.append(f'controller.pretrain="{request.getfixturevalue("soft_exploration")}"')
+    scenario = load_scenario(SCENARIOS / f"{name}.toml", overrides)
     result = run_scenario(scenario, tmp_path / "run", progress=False)
     assert result.status == "completed"
     assert result.metrics, "no metrics"

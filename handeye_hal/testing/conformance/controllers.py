@@ -3,8 +3,9 @@
 The rig has the roles the controller ``requires``; a camera controller sees a white disc
 off the image centre through the perceivers it names in its class attribute
 ``conformance["perception"]`` and must act on it. The class attribute ``conformance``
-(a mapping) may also give ``joints`` (the fake arm's joint count) and ``parameters``
-(values for a quicker check, e.g. a smaller calibration grid).
+(a mapping) may also give ``joints`` (the fake arm's joint count), ``parameters``
+(values for a quicker check, e.g. a smaller calibration grid) and ``target`` (the
+``Reference.target`` to give, for controllers that read one of their own form).
 """
 
 from __future__ import annotations
@@ -103,7 +104,7 @@ def _closed_loop(factory: Callable[..., Controller], params: dict[str, Any],
             obs = devices.observe(t)
             features = perception(obs.frame, attention)
             obs = dataclasses.replace(obs, features=features)
-            command = controller.step(obs, _reference(t, rig))
+            command = controller.step(obs, _reference(t, rig, spec.get("target")))
             require(isinstance(command, Command), f"step returned {type(command)}")
             if command.joints is not None:
                 require(devices.robot is not None, "joint command to a rig without a robot")
@@ -131,11 +132,13 @@ def _closed_loop(factory: Callable[..., Controller], params: dict[str, Any],
         plant.close()
 
 
-def _reference(t: float, rig: RigDescription) -> Reference:
-    """A slow sine on every joint; mid-range pressures as the target of valve rigs."""
+def _reference(t: float, rig: RigDescription, target: Any = None) -> Reference:
+    """A slow sine on every joint; the spec's ``target``, else mid-range pressures as the
+    target of valve rigs."""
     q = 0.3 * np.sin(t) * np.ones(rig.n_joints)
-    target = None
-    if rig.n_channels:
+    if target is not None:
+        target = np.asarray(target, dtype=float)
+    elif rig.n_channels:
         target = np.full(rig.n_channels, 0.5 * sum(rig.pressure_range))
     return Reference(t=t, q=q, dq=0.3 * np.cos(t) * np.ones(rig.n_joints), ddq=-q,
                      target=target)

@@ -73,6 +73,8 @@ class SoftManipulatorPlant(Plant):
 
     adjustable = MappingProxyType({
         "payload": Adjustable("kg", "mass at the tip, reached at payload_rate", 0.0, 0.03),
+        "payload_rate": Adjustable("kg/s", "how fast the payload follows a change", 1e-4,
+                                   1.0),
         "mount_angle": Adjustable("rad", "body axis to gravity: 0 down, π/2 horizontal",
                                   0.0, math.pi),
         "push_x": Adjustable("N", "external push on the body's middle along base x",
@@ -113,7 +115,7 @@ class SoftManipulatorPlant(Plant):
                               f"19 mm off the reference at the tip), got {step}", path="step")
         self.body = SoftBody(bending_stiffness=bending_stiffness, segments=segments)
         self.initial_mount, self.initial_payload = mount_angle, payload
-        self.payload_rate, self.max_pressure = payload_rate, max_pressure
+        self.initial_rate, self.max_pressure = payload_rate, max_pressure
         self.valve_bits, self.tau = valve_bits, pressure_time_constant
         self.twist_on = twist
         self.effects = LensEffects(lighting=lighting, blur=blur, noise=noise)
@@ -122,6 +124,7 @@ class SoftManipulatorPlant(Plant):
         self.model = BodyModel(self.body, step=step)
         self._devices = DeviceSet(valves=ChamberValves(self), camera=TipCameraDevice(self))
         self._initial_model = self.model.get_state()
+        self._rests: dict[tuple[float, float], FloatArray] = {}
         self.reset(0)
 
     # -- the Plant interface ------------------------------------------------------------
@@ -145,16 +148,29 @@ class SoftManipulatorPlant(Plant):
         self.chamber_pressures = np.zeros(3)
         self._commanded = np.zeros(3)
         self.payload = self._payload_target = self.initial_payload
+        self.payload_rate = self.initial_rate
         self.mount_angle = self.initial_mount
         self.push = np.zeros(2)
-        state = self._initial_model
-        self.model.set_state(state["angles"], state["velocities"], 0.0)
         self._apply_inputs(self.chamber_pressures)
+        self.model.set_state(self._rest(), np.zeros(self.model.n), 0.0)
         self._frame: Frame | None = None
         self._pose: tuple[FloatArray, FloatArray] | None = None
         self._previous_centre = np.full(2, np.nan)  # the last frame's view centre [m]
         self._frame_motion = np.full(2, np.nan)
         self._last_sequence = -2
+
+    def _rest(self) -> FloatArray:
+        """The unactuated body's joint angles at rest under its mount and payload: a run
+        starts there, as a real one starts with the robot hanging still (computed once per
+        mount and payload, by letting it settle for 3 s)."""
+        key = (self.mount_angle, self.payload)
+        if key not in self._rests:
+            state = self._initial_model
+            self.model.set_state(state["angles"], state["velocities"], 0.0)
+            for _ in range(150):
+                self.model.advance(0.02)
+            self._rests[key] = self.model.angles()
+        return self._rests[key]
 
     def step(self, dt: float) -> None:
         """Advance ``dt`` [s]: the chambers' pressures approach their set-points (first
@@ -176,7 +192,7 @@ class SoftManipulatorPlant(Plant):
         return {**self.model.get_state(), "time": np.array([self._time]),
                 "chambers": np.r_[self.chamber_pressures, self._commanded],
                 "loads": np.r_[self.payload, self._payload_target, self.mount_angle,
-                               self.push],
+                               self.push, self.payload_rate],
                 "views": np.r_[self._previous_centre, self._frame_motion, self._last_sequence],
                 "rng": rng_words(self._rng), "frame_seed": np.array([float(self._frame_seed)])}
 
@@ -187,6 +203,7 @@ class SoftManipulatorPlant(Plant):
         loads = np.asarray(state["loads"], dtype=float)
         self.payload, self._payload_target, self.mount_angle = (float(x) for x in loads[:3])
         self.push = loads[3:5].copy()
+        self.payload_rate = float(loads[5])
         self._previous_centre = np.array(state["views"][:2], dtype=float)
         self._frame_motion = np.array(state["views"][2:4], dtype=float)
         self._last_sequence = int(state["views"][4])
@@ -224,6 +241,8 @@ class SoftManipulatorPlant(Plant):
     def _adjust(self, name: str, value: float) -> None:
         if name == "payload":
             self._payload_target = value
+        elif name == "payload_rate":
+            self.payload_rate = value
         elif name == "mount_angle":
             self.mount_angle = value
         else:
