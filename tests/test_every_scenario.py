@@ -24,8 +24,10 @@ SHORTENED = {
     "soft-manipulator-explore": ["task.samples=20"],
     "soft-point-to-point": ["duration=20.0"],
     "soft-infinity-scarce": ["duration=30.0"],
+    "soft-infinity-broyden": ["duration=30.0"],
 }
 PRETRAINED = {"soft-point-to-point", "soft-fixation-push", "soft-infinity-scarce",
+              "soft-infinity-broyden",
               "soft-infinity-load"}
 """Servo scenarios pre-trained on an exploration run: given the session's small one."""
 NEEDS_UNITS = {"softarm-sine-pid-can"}
