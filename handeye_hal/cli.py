@@ -37,7 +37,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from handeye_hal.runner import run_scenario
     from handeye_hal.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario, args.set, seed=args.seed)
+    overrides = [*args.set, *(["recording.mcap=true"] if args.mcap else [])]
+    scenario = load_scenario(args.scenario, overrides, seed=args.seed)
     if args.out is None:
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         out = Path("runs") / f"{scenario.name}-{stamp}"
@@ -55,6 +56,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if result.metrics:
         print(json.dumps(result.metrics, indent=2))
     return {"completed": 0, "interrupted": 130, "terminated": 143}.get(result.status, 2)
+
+
+def _cmd_export_mcap(args: argparse.Namespace) -> int:
+    from handeye_hal.export import export_mcap
+
+    path = export_mcap(args.run, args.out)
+    print(f"wrote {path}")
+    return 0
 
 
 def _cmd_metrics(args: argparse.Namespace) -> int:
@@ -161,6 +170,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="override a scenario value, e.g. --set plant.joints=3 "
                           "(VALUE is TOML; repeatable)")
     run.add_argument("--realtime", action="store_true", help="pace the loop to wall-clock time")
+    run.add_argument("--mcap", action="store_true",
+                     help="also write run.mcap (signals, frames, poses; extra `recording`)")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     run.add_argument("--learned", metavar="DIR",
                      help="start the controller from a learned state an earlier run saved "
@@ -206,6 +217,15 @@ def build_parser() -> argparse.ArgumentParser:
     list_runs.add_argument("root", type=Path, nargs="?", default=Path("runs"),
                            help="where to look (default runs/)")
     list_runs.set_defaults(func=_cmd_list_runs)
+
+    export = sub.add_parser("export-mcap", help="write run.mcap of a finished run directory",
+                            description="Turn a run directory's log (every declared "
+                                        "signal), CAN trace and metrics into an MCAP file "
+                                        "for Foxglove (frames are not in a run directory: "
+                                        "record them with `handeye run --mcap`).")
+    export.add_argument("run", type=Path, help="run directory")
+    export.add_argument("--out", type=Path, help="MCAP file (default RUN/run.mcap)")
+    export.set_defaults(func=_cmd_export_mcap)
 
     lst = sub.add_parser("list", help="list registered plug-ins by kind",
                          description="List every registered plug-in with its distribution.")

@@ -29,13 +29,14 @@ import numpy as np
 from handeye_hal.clock import Clock
 from handeye_hal.errors import DeviceOperationError
 from handeye_hal.events import Event
+from handeye_hal.mcap_log import McapLog
 from handeye_hal.plant import DeviceSet, Steppable
 from handeye_hal.recording import RunRecorder
 from handeye_hal.rig import Rig
 from handeye_hal.signals import Signal, check_values, qualified
 from handeye_hal.types import Attention, Command, CommandMode, Observation, Reference
 
-__all__ = ["declared_signals", "run_ticks"]
+__all__ = ["act_and_judge", "apply_command", "declared_signals", "direct", "run_ticks", "sense"]
 
 log = logging.getLogger(__name__)
 
@@ -85,13 +86,13 @@ def declared_signals(rig: Rig, events: bool) -> tuple[Signal, ...]:
 
 def run_ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], clock: Clock,
               period: float, n_ticks: int, events: tuple[Event, ...],
-              tick_times: list[float] | None = None) -> Iterator[int]:
+              tick_times: list[float] | None = None,
+              mcap: McapLog | None = None) -> Iterator[int]:
     """Run the ticks, yielding each tick's index once it is recorded.
 
     ``tick_times`` receives each tick's wall time from its start to the clock's wait [s]
-    (what a real-time run must fit into its period).
+    (what a real-time run must fit into its period); ``mcap`` records each tick too.
     """
-    devices = rig.devices
     controller_name = f"controller {type(rig.controller).__name__}"
     task_name = f"task {type(rig.task).__name__}"
     plant_name = f"plant {type(rig.plant).__name__}"
@@ -105,23 +106,11 @@ def run_ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], cloc
     for tick in range(n_ticks):
         started = time.perf_counter()
         t = tick * period
-        while applied < len(events) and events[applied].at <= t + 1e-9:
-            assert rig.plant is not None  # checked when the scenario was read
-            for name, value in events[applied].changes.items():
-                rig.plant.adjust(name, value)
-                log.info("t = %.3f s: %s set to %g", t, name, value)
-            applied += 1
-        rig.task.direct(t)
-        observation = devices.observe(t)
-        features = rig.perception(observation.frame, attention)
-        if features:
-            observation = dataclasses.replace(observation, features=features)
-        reference = rig.task.reference(t)
+        applied = direct(rig, events, applied, t)
+        observation, reference = sense(rig, t, attention)
         command = rig.controller.step(observation, reference)
-        _apply(devices, command)
+        truth = act_and_judge(rig, observation, reference, command)
         attention = command.attention
-        truth = rig.plant.truth() if rig.plant else {}
-        rig.task.judge(observation, reference, command, truth)
         values = _standard(t, observation, reference, command, rig.description.n_joints)
         if rig.description.has_gripper:
             values["gripper"] = np.nan if command.gripper_active is None \
@@ -135,6 +124,8 @@ def run_ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], cloc
             checked = check_values(owner, signals, given)
             values.update((f"{prefix}.{k}", v) for k, v in checked.items())
         recorder.append(values)
+        if mcap is not None:
+            mcap.append(t, values, observation.frame, rig.plant.poses() if rig.plant else None)
         for item in steppables:
             item.step(period)
         if tick_times is not None:
@@ -144,6 +135,38 @@ def run_ticks(rig: Rig, recorder: RunRecorder, steppables: list[Steppable], cloc
         if rig.task.finished:
             log.info("task finished at t = %.3f s", t + period)
             return
+
+
+def direct(rig: Rig, events: tuple[Event, ...], applied: int, t: float) -> int:
+    """The *direct* step: the scenario events due by ``t`` [s] (after the first
+    ``applied``), then ``task.direct(t)``; returns how many events are applied now."""
+    while applied < len(events) and events[applied].at <= t + 1e-9:
+        assert rig.plant is not None  # checked when the scenario was read
+        for name, value in events[applied].changes.items():
+            rig.plant.adjust(name, value)
+            log.info("t = %.3f s: %s set to %g", t, name, value)
+        applied += 1
+    rig.task.direct(t)
+    return applied
+
+
+def sense(rig: Rig, t: float, attention: Mapping[str, Attention]
+          ) -> tuple[Observation, Reference]:
+    """The *sense*, *perceive* and *refer* steps: what the controller decides on."""
+    observation = rig.devices.observe(t)
+    features = rig.perception(observation.frame, attention)
+    if features:
+        observation = dataclasses.replace(observation, features=features)
+    return observation, rig.task.reference(t)
+
+
+def act_and_judge(rig: Rig, observation: Observation, reference: Reference,
+                  command: Command) -> dict[str, Any]:
+    """The *act* and *judge* steps; returns the plant's truth the task was shown."""
+    apply_command(rig.devices, command)
+    truth = rig.plant.truth() if rig.plant else {}
+    rig.task.judge(observation, reference, command, truth)
+    return truth
 
 
 def _standard(t: float, obs: Observation, ref: Reference, cmd: Command,
@@ -166,7 +189,8 @@ def _standard(t: float, obs: Observation, ref: Reference, cmd: Command,
     return values
 
 
-def _apply(devices: DeviceSet, command: Command) -> None:
+def apply_command(devices: DeviceSet, command: Command) -> None:
+    """Send a command to the devices it addresses."""
     if command.joints is not None:
         if devices.robot is None:
             raise DeviceOperationError("the controller sent a joint command but the rig has "

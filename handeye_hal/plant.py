@@ -162,6 +162,11 @@ class Plant(Steppable):
         """The ground-truth quantities :meth:`truth` gives (recorded as ``truth.<name>``)."""
         return ()
 
+    def poses(self) -> dict[str, FloatArray]:
+        """Named ground-truth poses (4, 4) in the plant's base frame [m], for viewers
+        (MCAP's ``/tf``); none by default."""
+        return {}
+
     def truth(self) -> dict[str, FloatArray]:
         """Ground-truth quantities by name (arrays, SI), for tasks and metrics only."""
         return {}

@@ -24,7 +24,7 @@ from handeye_hal.scenario import PluginConfig, Scenario
 from handeye_hal.task import Task
 from handeye_hal.types import RigDescription
 
-__all__ = ["Rig", "build", "plant_seed", "seed_streams"]
+__all__ = ["Rig", "build", "plant_seed", "reset", "seed_streams"]
 
 log = logging.getLogger(__name__)
 
@@ -120,6 +120,21 @@ def build(scenario: Scenario, *, registry: Registry | None = None,
             item.close()
         raise
     return Rig(plant, drivers, devices, perception, description, controller, task)
+
+
+def reset(rig: Rig, seed: int) -> None:
+    """Start the built rig afresh as :func:`build` would for scenario seed ``seed``: the
+    plant, the perception stage, the controller and the task, each from its own stream
+    (devices stay active; a learning controller keeps what it learned)."""
+    streams = seed_streams(seed)
+    if rig.plant is not None:
+        rig.plant.reset(plant_seed(seed))
+    camera = rig.devices.camera
+    rig.perception.reset(camera.intrinsics if camera else None,
+                         np.random.default_rng(streams["perception"]))
+    rig.controller.reset(np.random.default_rng(streams["controller"]))
+    rig.task.reset(rig.description, np.random.default_rng(streams["task"]), rig.plant,
+                   rig.perception)
 
 
 def _perception(scenario: Scenario, registry: Registry, devices: DeviceSet,

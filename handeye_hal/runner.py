@@ -23,6 +23,7 @@ from handeye_hal.clock import Clock, RealTimeClock, SimulatedClock
 from handeye_hal.controller import LearnedState
 from handeye_hal.learned import load_learned, save_learned
 from handeye_hal.loop import declared_signals, run_ticks
+from handeye_hal.mcap_log import McapLog, can_messages
 from handeye_hal.plant import Steppable
 from handeye_hal.plotting import plot_standard
 from handeye_hal.recording import RunRecorder
@@ -117,6 +118,7 @@ def run_scenario(
     status, error = "failed", None
     rig: Rig | None = None
     tick_times: list[float] = []
+    mcap: McapLog | None = None
     with terminate_raises():
         try:
             rig = build(scenario, registry=registry, run_directory=directory)
@@ -124,13 +126,17 @@ def run_scenario(
                 load_learned(rig.controller, Path(learned))
                 # config.toml alone no longer reproduces the run: say where it started from
                 recorder.update_manifest(learned_from=str(Path(learned).resolve()))
-            recorder.start(declared_signals(rig, bool(scenario.events)))
+            signals = declared_signals(rig, bool(scenario.events))
+            recorder.start(signals)
+            if scenario.recording.mcap:
+                mcap = McapLog(directory / "run.mcap", signals,
+                               (directory / "config.toml").read_text())
             steppables: list[Steppable] = [rig.plant] if rig.plant else []
             steppables += [d for d in rig.drivers if isinstance(d, Steppable)]
             with _progress(scenario, progress) as bar:
                 clock.start()
                 for _ in run_ticks(rig, recorder, steppables, clock, scenario.period,
-                                   scenario.n_ticks, scenario.events, tick_times):
+                                   scenario.n_ticks, scenario.events, tick_times, mcap):
                     bar.update(1)
             status = "completed"
         except (KeyboardInterrupt, Terminated) as exc:
@@ -148,12 +154,26 @@ def run_scenario(
                 metrics = _finish(recorder, rig, scenario, directory, status, hurry)
                 if rig is not None:
                     rig.close()
+                if mcap is not None:
+                    finish_mcap(mcap, directory, metrics, status)
                 ticks = recorder.rows
                 recorder.close(status, ticks=ticks, sim_time=ticks * scenario.period,
                                overruns=clock.overruns, realtime=realtime, error=error,
                                metrics=metrics, tick_time=_tick_time(tick_times))
     return RunResult(directory, status, metrics, ticks, ticks * scenario.period,
                      recorder.wall_time, clock.overruns)
+
+
+def finish_mcap(mcap: McapLog, directory: Path, metrics: dict[str, float], status: str
+                ) -> None:
+    """The CAN trace's frames, the metrics and the status into ``run.mcap``, then its
+    summary; never raises (the log matters more)."""
+    try:
+        frames, start = can_messages(directory / "can.log")
+        mcap.add_can(frames, start)
+        mcap.finish({"metrics": metrics, "manifest": {"status": status}})
+    except Exception as exc:
+        log.warning("run.mcap could not be finished: %s", exc)
 
 
 def _tick_time(times: list[float]) -> dict[str, float]:

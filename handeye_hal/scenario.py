@@ -73,10 +73,13 @@ class RecordingConfig:
     flush_interval : float
         Longest time between asking the OS to put the log on the disk (fsync) [s of wall
         time]; every row reaches the OS as soon as it is recorded.
+    mcap : bool
+        Also write ``run.mcap`` (signals, camera frames, poses, CAN frames; docs/recording.md).
     """
 
     plots: bool = True
     flush_interval: float = 0.5
+    mcap: bool = False
 
 
 @dataclass(frozen=True)
@@ -182,7 +185,8 @@ def _top_level(
     """Schema of the scenario's top-level keys (plug-in tables are handled apart)."""
 
 
-def _recording(*, plots: bool = True, flush_interval: Seconds = 0.5) -> None:
+def _recording(*, plots: bool = True, flush_interval: Seconds = 0.5, mcap: bool = False
+               ) -> None:
     """Schema of the ``[recording]`` table."""
 
 

@@ -94,6 +94,17 @@ class Task(ABC):
         """True when the task is over before the scenario's duration."""
         return False
 
+    reward_description: str = ""
+    """What :meth:`reward` is, with its unit (docs of the Gymnasium adapter list them)."""
+
+    def reward(self, observation: Observation, reference: Reference,
+               truth: Mapping[str, FloatArray]) -> float:
+        """The reward of the tick just judged (the Gymnasium adapter's); every shipped
+        task declares one (``reward_description``), a task of an open-loop measurement
+        rewards 0."""
+        raise NotImplementedError(f"{type(self).__name__} declares no reward: the "
+                                  "Gymnasium adapter needs one (Task.reward)")
+
     def signals(self) -> tuple[Signal, ...]:
         """The signals :meth:`diagnostics` gives every tick (recorded as ``task.<name>``)."""
         return ()

@@ -7,6 +7,7 @@ channels ordered agonist, antagonist joint by joint) to an open-loop controller.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ from handeye_hal.plant import Plant
 from handeye_hal.plotting import time_plot, xy_plot
 from handeye_hal.runlog import RunLog
 from handeye_hal.task import Task
-from handeye_hal.types import Reference, RigDescription
+from handeye_hal.types import Observation, Reference, RigDescription
 from handeye_hal.units import Pascals, Seconds
 
 __all__ = ["PressureHysteresisTask", "branch_gap"]
@@ -143,6 +144,12 @@ class PressureHysteresisTask(Task):
         if t < fast_end:
             return self.amplitude * _triangle((t - slow_end) / self.periods[1])
         return self.step_difference
+
+    reward_description = "0: an open-loop measurement has no goal"
+
+    def reward(self, observation: Observation, reference: Reference,
+               truth: Mapping[str, FloatArray]) -> float:
+        return 0.0
 
     def reference(self, t: float) -> Reference:
         self._finished = t >= self._phases[-1]

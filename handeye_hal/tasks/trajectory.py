@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Literal
 
@@ -16,7 +17,7 @@ from handeye_hal.plotting import time_plot, xy_plot
 from handeye_hal.runlog import RunLog
 from handeye_hal.task import Task
 from handeye_hal.tasks.metrics import tracking_metrics
-from handeye_hal.types import Reference, RigDescription
+from handeye_hal.types import Observation, Reference, RigDescription
 from handeye_hal.units import Radians, Seconds
 
 __all__ = ["JointTrajectoryTask"]
@@ -106,6 +107,14 @@ class JointTrajectoryTask(Task):
                 f"{limits.upper[self.joint]:.4g}] rad; lower amplitude or move offset",
                 path="amplitude")
         self._n = rig.n_joints
+
+    reward_description = "−|θd − θ| of the task's joint [rad]"
+
+    def reward(self, observation: Observation, reference: Reference,
+               truth: Mapping[str, FloatArray]) -> float:
+        if observation.joints is None or reference.q is None:
+            return 0.0
+        return -abs(float(reference.q[self.joint] - observation.joints.q[self.joint]))
 
     def reference(self, t: float) -> Reference:
         q = np.full(self._n, self.hold)

@@ -52,11 +52,11 @@ def check_plugin(kind: str, name: str, registry: Registry | None = None) -> Repo
     """Build the registered plug-in ``name`` of ``kind`` with default parameters and check it."""
     registry = registry or default_registry
     factory = registry.load(kind, name)
+    if kind == "controllers":  # the checker binds its own `conformance` parameters
+        return check_controller(factory)
     params = bind_parameters(factory, {}, path=name)
     if kind == "plants":
         return check_plant(lambda: factory(**params))
-    if kind == "controllers":
-        return check_controller(factory)
     if kind == "tasks":
         return check_task(factory, registry=registry)
     if kind == "perceivers":  # its own parameters for the fake camera's small frames

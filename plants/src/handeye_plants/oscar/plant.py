@@ -218,6 +218,9 @@ class OscarPlant(Plant):
         return {"q": self.trajectory.q.copy(), "tool_position": self.tool_pose()[:3, 3],
                 "object_position": np.r_[self.object, 0.0]}
 
+    def poses(self) -> dict[str, FloatArray]:
+        return {"tool": self.tool_pose(), "camera": self.camera_pose()}
+
     def _adjust(self, name: str, value: float) -> None:
         if name == "camera_rotation":
             self.camera_rotation = value

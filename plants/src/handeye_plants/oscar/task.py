@@ -174,6 +174,12 @@ class PositioningTask(Task):
         self._goal_start = t
         self._done_at: float | None = None
 
+    reward_description = "−‖hand − grasp position‖ [m] (truth)"
+
+    def reward(self, observation: Observation, reference: Reference,
+               truth: Mapping[str, FloatArray]) -> float:
+        return -float(np.linalg.norm(truth["tool_position"] - self._target))
+
     def reference(self, t: float) -> Reference:
         return Reference(t=t, target=self.goal.copy())
 

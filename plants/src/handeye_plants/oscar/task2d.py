@@ -97,6 +97,12 @@ class Icann2DTask(Task):
         self._plant.place_object(*(hand + self.offsets[self._trial]))
         self._start, self._frames, self._moves, self._sequence = t, 0, 0, -1
 
+    reward_description = "−distance of the object from the image centre [px] (truth)"
+
+    def reward(self, observation: Observation, reference: Reference,
+               truth: Mapping[str, FloatArray]) -> float:
+        return -float(np.hypot(*self._plant.object_in_image()))
+
     def reference(self, t: float) -> Reference:
         return Reference(t=t)
 

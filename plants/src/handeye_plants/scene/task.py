@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from collections.abc import Mapping
 from pathlib import Path
 from types import MappingProxyType
 
@@ -22,7 +23,7 @@ from handeye_hal.arrays import FloatArray
 from handeye_hal.plotting import time_plot
 from handeye_hal.runlog import RunLog
 from handeye_hal.task import Task
-from handeye_hal.types import Reference
+from handeye_hal.types import Observation, Reference
 from handeye_hal.units import Seconds
 
 __all__ = ["TrainTrackingTask"]
@@ -60,6 +61,12 @@ class TrainTrackingTask(Task):
     def __init__(self, *, settle: Seconds = 3.0, target: str = "target") -> None:
         self.settle = settle
         self.target = target
+
+    reward_description = "−‖hand − waggon‖ in the plane [m] (truth)"
+
+    def reward(self, observation: Observation, reference: Reference,
+               truth: Mapping[str, FloatArray]) -> float:
+        return -float(np.linalg.norm(truth["end_effector"] - truth["train"]))
 
     def reference(self, t: float) -> Reference:
         return Reference(t=t)

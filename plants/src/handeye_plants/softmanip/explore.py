@@ -121,6 +121,12 @@ class ExploreTask(Task):
         self._out: dict[str, ArrayLike] = self._nothing(math.inf)
         self.views: list[tuple[float, np.ndarray]] = []
 
+    reward_description = "0: exploration has no goal"
+
+    def reward(self, observation: Observation, reference: Reference,
+               truth: Mapping[str, FloatArray]) -> float:
+        return 0.0
+
     def reference(self, t: float) -> Reference:
         return Reference(t=t, target=self._a.copy())
 

@@ -238,6 +238,12 @@ class SoftManipulatorPlant(Plant):
                 "view_distance": np.array(self._axis_distance(rotation, position)),
                 "frame_motion": self._frame_motion.copy(), "payload": np.array(self.payload)}
 
+    def poses(self) -> dict[str, FloatArray]:
+        rotation, position = self.camera_pose()
+        pose = np.eye(4)
+        pose[:3, :3], pose[:3, 3] = rotation, position
+        return {"camera": pose}
+
     def _adjust(self, name: str, value: float) -> None:
         if name == "payload":
             self._payload_target = value

@@ -70,7 +70,15 @@ class _ImageServoTask(Task):
         self._plant = plant
         self.points = np.array(points, dtype=float)
         self.anchors = np.array([plant.view_point((x, y)) for x, y in self.points])
-        self._out: dict[str, ArrayLike] = {}
+        self._out: dict[str, ArrayLike] = {s.name: np.full(s.shape, np.nan)
+                                           for s in self.signals()}
+
+    reward_description = "−the task's error [px] (truth; 0 while there is none)"
+
+    def reward(self, observation: Observation, reference: Reference,
+               truth: Mapping[str, FloatArray]) -> float:
+        error = float(np.asarray(self._out.get("error", np.nan)))
+        return -error if math.isfinite(error) else 0.0
 
     def true_targets(self) -> FloatArray:
         """Where the targets' scene points are in the current view (K, 2) [px]."""

@@ -20,6 +20,7 @@ from typing import Annotated
 import numpy as np
 from numpy.typing import ArrayLike
 
+from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
@@ -27,7 +28,7 @@ from handeye_hal.plotting import time_plot
 from handeye_hal.runlog import RunLog
 from handeye_hal.signals import Signal
 from handeye_hal.task import Task
-from handeye_hal.types import Reference, RigDescription
+from handeye_hal.types import Observation, Reference, RigDescription
 from handeye_hal.units import Seconds, Unit
 
 __all__ = ["StaticsTask"]
@@ -96,6 +97,12 @@ class StaticsTask(Task):
         if k >= 0 and k != self._loaded:
             self._plant.adjust("payload", self.payloads[k])
             self._loaded = k
+
+    reward_description = "0: an open-loop measurement has no goal"
+
+    def reward(self, observation: Observation, reference: Reference,
+               truth: Mapping[str, FloatArray]) -> float:
+        return 0.0
 
     def reference(self, t: float) -> Reference:
         on = self._phase_at(t) == 1
