@@ -12,10 +12,13 @@ shows them with no set-up):
 * metadata ``config`` (the resolved scenario) at the start, ``metrics`` and ``manifest``
   at the end.
 
-Log time is the simulated time. Messages go into zstd chunks of ``chunk_size`` bytes as
-they come, so a run killed mid-way leaves every closed chunk readable (a streaming reader,
-``mcap.reader.NonSeekingReader``, reads them; the summary at the end makes the file
-seekable). Extra ``recording``; pillow (with matplotlib) encodes the frames.
+Log time is the simulated time. A writer thread encodes and writes the messages (the
+frames' JPEG and zstd release the interpreter, so on two cores the loop hardly waits; a
+bounded queue holds it back if the writer falls behind, so nothing is dropped). Messages
+go into zstd chunks of ``chunk_size`` bytes as they come, so a run killed mid-way leaves
+every closed chunk readable (``mcap.stream_reader.StreamReader`` reads them; the summary
+at the end makes the file seekable). Extra ``recording``; pillow (with matplotlib)
+encodes the frames.
 """
 
 from __future__ import annotations
@@ -24,6 +27,8 @@ import base64
 import io
 import json
 import math
+import queue
+import threading
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -120,6 +125,24 @@ class McapLog:
         self._writer.add_metadata("config", {"scenario.toml": config})
         self._sequence = -1
         self._closed = False
+        self._queue: queue.Queue[tuple[str, float, Any] | None] = queue.Queue(maxsize=64)
+        self._failure: BaseException | None = None
+        self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
+        self._thread.start()
+
+    def _drain(self) -> None:
+        """The writer thread: encode and write what the loop queued, in order."""
+        while (item := self._queue.get()) is not None:
+            topic, t, content = item
+            try:
+                self._add(topic, t, content() if callable(content) else content)
+            except BaseException as exc:  # reported by the next append, or finish
+                self._failure = exc
+
+    def _put(self, topic: str, t: float, content: Any) -> None:
+        if self._failure is not None:
+            raise OSError(f"writing run.mcap failed: {self._failure}") from self._failure
+        self._queue.put((topic, t, content))
 
     def _channel(self, topic: str, name: str, schema: dict[str, Any]) -> int:
         schema_id = self._writer.register_schema(name=name, encoding="jsonschema",
@@ -135,13 +158,16 @@ class McapLog:
     def append(self, t: float, values: Mapping[str, Any], frame: Frame | None = None,
                poses: Mapping[str, FloatArray] | None = None) -> None:
         """One tick: its signals, the frame if it is new, the plant's poses."""
-        self._add("/signals", t, {name: _plain(v) for name, v in values.items()})
+        copied = {name: np.array(v, dtype=float) for name, v in values.items()}
+        self._put("/signals", t, lambda: {name: _plain(v) for name, v in copied.items()})
         if frame is not None and frame.sequence != self._sequence:
             self._sequence = frame.sequence
-            self._add("/camera", frame.t, {"timestamp": _stamp(frame.t), "frame_id": "camera",
-                                           "format": "jpeg", "data": _jpeg(frame.image)})
+            image, stamp = frame.image, frame.t  # frames are read-only: no copy needed
+            self._put("/camera", stamp, lambda: {
+                "timestamp": _stamp(stamp), "frame_id": "camera", "format": "jpeg",
+                "data": _jpeg(image)})
         if poses:
-            self._add("/tf", t, {"transforms": [
+            self._put("/tf", t, {"transforms": [
                 {"timestamp": _stamp(t), "parent_frame_id": "base", "child_frame_id": name,
                  "translation": dict(zip("xyz", map(float, pose[:3, 3]), strict=True)),
                  "rotation": quaternion(pose[:3, :3])} for name, pose in poses.items()]})
@@ -151,7 +177,7 @@ class McapLog:
         ``start`` (the run's first frame); returns how many."""
         count = 0
         for stamp, arbitration_id, extended, data in frames:
-            self._add("/can", max(0.0, stamp - start), {
+            self._put("/can", max(0.0, stamp - start), {
                 "timestamp": stamp, "id": arbitration_id, "extended": extended,
                 "data": data.hex()})
             count += 1
@@ -162,7 +188,11 @@ class McapLog:
         if self._closed:
             return
         self._closed = True
+        self._queue.put(None)
+        self._thread.join()
         try:
+            if self._failure is not None:
+                raise OSError(f"writing run.mcap failed: {self._failure}") from self._failure
             for name, fields in metadata.items():
                 self._writer.add_metadata(name, {k: json.dumps(v) for k, v in fields.items()})
             self._writer.finish()
