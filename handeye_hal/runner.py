@@ -32,7 +32,7 @@ from handeye_hal.rig import Rig, build, plant_seed
 from handeye_hal.runlog import RunLog
 from handeye_hal.scenario import Scenario
 from handeye_hal.signals import qualified
-from handeye_hal.stopping import Terminated, shielded, terminate_raises
+from handeye_hal.stopping import Terminated, between_ticks, shielded, stop_signal, terminate_raises
 from handeye_hal.task import STANDARD_SIGNALS, Task
 
 __all__ = ["RunResult", "build", "plant_seed", "run_scenario", "score"]
@@ -133,22 +133,24 @@ def run_scenario(
                                (directory / "config.toml").read_text())
             steppables: list[Steppable] = [rig.plant] if rig.plant else []
             steppables += [d for d in rig.drivers if isinstance(d, Steppable)]
-            with _progress(scenario, progress) as bar:
+            with _progress(scenario, progress) as bar, between_ticks() as pending:
                 clock.start()
                 for _ in run_ticks(rig, recorder, steppables, clock, scenario.period,
                                    scenario.n_ticks, scenario.events, tick_times, mcap):
                     bar.update(1)
+                    pending.check()
             status = "completed"
         except (KeyboardInterrupt, Terminated) as exc:
-            status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "terminated"
-            log.warning("%s after %d ticks; everything recorded so far is kept", status,
-                        recorder.rows)
+            status = _stopped(exc, recorder.rows)
         except Exception as exc:
-            error = f"{type(exc).__name__}: {exc}"
-            # run.log keeps it; the CLI reports it once, as its one-line error
-            log.error("run failed after %d ticks: %s", recorder.rows, error,
-                      extra={"reported": True})
-            raise
+            stop = stop_signal(exc)
+            if stop is None:
+                error = f"{type(exc).__name__}: {exc}"
+                # run.log keeps it; the CLI reports it once, as its one-line error
+                log.error("run failed after %d ticks: %s", recorder.rows, error,
+                          extra={"reported": True})
+                raise
+            status = _stopped(stop, recorder.rows)  # it landed inside C++ code, before the loop
         finally:
             with shielded() as hurry:  # a second Ctrl-C must not lose the record
                 metrics = _finish(recorder, rig, scenario, directory, status, hurry)
@@ -162,6 +164,13 @@ def run_scenario(
                                metrics=metrics, tick_time=_tick_time(tick_times))
     return RunResult(directory, status, metrics, ticks, ticks * scenario.period,
                      recorder.wall_time, clock.overruns)
+
+
+def _stopped(exc: BaseException, rows: int) -> str:
+    """The run status for a stop by signal, logged."""
+    status = "interrupted" if isinstance(exc, KeyboardInterrupt) else "terminated"
+    log.warning("%s after %d ticks; everything recorded so far is kept", status, rows)
+    return status
 
 
 def finish_mcap(mcap: McapLog, directory: Path, metrics: dict[str, float], status: str

@@ -1,7 +1,9 @@
 """Stopping a run by signal without losing its record.
 
-Ctrl-C (SIGINT) raises ``KeyboardInterrupt`` and SIGTERM raises :class:`Terminated`, both
-at the end of the current step of the loop; the run then writes everything it has. While
+Ctrl-C (SIGINT) raises ``KeyboardInterrupt`` and SIGTERM raises :class:`Terminated`. Inside
+the loop (:func:`between_ticks`) both wait for the end of the current tick, so a signal never
+lands inside a simulator's C++ step (where exudyn would turn it into a ``SystemError``);
+elsewhere they raise at once. The run then writes everything it has. While
 it does (metrics, plots, the learned state, the manifest), a further Ctrl-C or SIGTERM
 only asks it to hurry: the optional parts are skipped, the manifest is still written.
 A run killed with SIGKILL keeps its manifest at ``"running"``; ``handeye check-run``
@@ -17,7 +19,7 @@ from collections.abc import Iterator
 from types import FrameType
 from typing import Any
 
-__all__ = ["Terminated", "shielded", "terminate_raises"]
+__all__ = ["Terminated", "between_ticks", "shielded", "stop_signal", "terminate_raises"]
 
 
 class Terminated(BaseException):
@@ -43,6 +45,54 @@ def terminate_raises() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+class PendingStop:
+    """The first SIGINT/SIGTERM received inside :func:`between_ticks`, raised by :meth:`check`."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+
+    def check(self) -> None:
+        """Raise ``KeyboardInterrupt`` (SIGINT) or :class:`Terminated` (SIGTERM) if one came."""
+        if self.signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        if self.signum is not None:
+            raise Terminated
+
+
+@contextlib.contextmanager
+def between_ticks() -> Iterator[PendingStop]:
+    """Within the block SIGINT and SIGTERM are held until the caller's next ``check()``."""
+    pending = PendingStop()
+    if not _main_thread():
+        yield pending
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        if pending.signum is None:
+            pending.signum = signum
+
+    previous: dict[int, Any] = {s: signal.signal(s, handler)
+                                for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield pending
+    finally:
+        for number, old in previous.items():
+            signal.signal(number, old)
+
+
+def stop_signal(exc: BaseException) -> BaseException | None:
+    """The ``KeyboardInterrupt``/:class:`Terminated` behind ``exc``, if a signal caused it.
+
+    A signal that lands while C++ code runs a Python callback (exudyn's user functions)
+    surfaces as ``SystemError`` whose ``__cause__`` is the signal's exception.
+    """
+    while exc is not None:
+        if isinstance(exc, (KeyboardInterrupt, Terminated)):
+            return exc
+        exc = exc.__cause__ or exc.__context__  # type: ignore[assignment]
+    return None
 
 
 @contextlib.contextmanager

@@ -61,8 +61,8 @@ def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25)
     Devices conform; the same seed and inputs give identical states and readings and
     another seed different readings (or identical ones for a plant that is not
     ``stochastic``); snapshots restore exactly; ``truth()`` gives its declared signals;
-    every ``adjustable`` quantity takes the ends of its range and refuses a value
-    outside it; closing closes every device.
+    ``poses()`` are rigid transforms; every ``adjustable`` quantity takes the ends of its
+    range and refuses a value outside it; closing closes every device.
     """
     plant = make()
     report = Report(f"plant {type(plant).__name__}")
@@ -108,6 +108,14 @@ def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25)
                                   plant.truth())
             for key, value in values.items():
                 require(bool(np.all(np.isfinite(value))), f"truth {key!r} not finite")
+        with report.check("poses() are rigid transforms (4, 4)"):
+            for name, pose in plant.poses().items():
+                pose = np.asarray(pose, dtype=float)
+                require(pose.shape == (4, 4), f"pose {name!r} has shape {pose.shape}")
+                rotation = pose[:3, :3]
+                require(bool(np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6))
+                        and bool(np.allclose(pose[3], [0, 0, 0, 1])),
+                        f"pose {name!r} is not a rigid transform: {pose.tolist()}")
         for name, quantity in plant.adjustable.items():
             with report.check(f"adjust({name!r}) takes its range [{quantity.low:g}, "
                               f"{quantity.high:g}] {quantity.unit}"):

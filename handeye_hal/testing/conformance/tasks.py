@@ -8,6 +8,7 @@ roles it ``requires``, under a controller that sends nothing. The class attribut
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import tempfile
@@ -23,6 +24,7 @@ from handeye_hal.signals import check_values
 from handeye_hal.task import Task
 from handeye_hal.testing.conformance.controllers import perception_for, rig_for
 from handeye_hal.testing.conformance.report import Report, require
+from handeye_hal.types import Command
 
 __all__ = ["check_task"]
 
@@ -55,9 +57,9 @@ def _scenario(factory: Callable[..., Task], params: Mapping[str, Any],
 def check_task(factory: Callable[..., Task], params: dict[str, Any] | None = None,
                registry: Registry | None = None) -> Report:
     """Check a :class:`Task`: it runs in the loop, publishes its declared signals, its
-    metrics come from the log alone (``handeye metrics`` gives the same), it plots, and the
-    same seed gives the same references and signals (another seed other ones, if it draws
-    random numbers)."""
+    metrics come from the log alone (``handeye metrics`` gives the same), it plots, its
+    reward is finite, and the same seed gives the same references, signals and rewards
+    (another seed other ones, if it draws random numbers)."""
     from handeye_hal.rescore import rescore
     from handeye_hal.runner import run_scenario
     from handeye_hal.scenario import parse_scenario
@@ -98,8 +100,9 @@ def _equal(a: Mapping[str, float], b: Mapping[str, float]) -> bool:
 
 def _references(factory: Callable[..., Task], params: Mapping[str, Any],
                 spec: Mapping[str, Any], seed: int) -> tuple[list[np.ndarray], bool]:
-    """Direct and refer for a few ticks on a fresh plant; the references, signals and
-    ground truth seen, and whether the task drew from its rng."""
+    """Direct, refer, judge (an empty command) and reward for a few ticks on a fresh
+    plant; the references, signals, ground truth and rewards seen, and whether the task
+    drew from its rng."""
     plant_name = getattr(factory, "plant", None)
     if isinstance(plant_name, str):
         plant_factory = default_registry.load("plants", plant_name)
@@ -128,7 +131,15 @@ def _references(factory: Callable[..., Task], params: Mapping[str, Any],
             values = check_values(f"task {factory.__name__}", task.signals(),
                                   task.diagnostics())
             parts = [getattr(reference, k) for k in ("q", "dq", "ddq", "target")]
-            parts += [*values.values(), *plant.truth().values()]  # the scene it set up
+            observation = plant.devices.observe(t)
+            features = perception(observation.frame, None)
+            if features:
+                observation = dataclasses.replace(observation, features=features)
+            truth = plant.truth()
+            task.judge(observation, reference, Command(), truth)
+            reward = float(task.reward(observation, reference, truth))
+            require(math.isfinite(reward), f"reward {reward} at tick {i}")
+            parts += [*values.values(), *truth.values(), reward]  # the scene it set up
             seen.append(np.concatenate([np.zeros(0)] + [np.ravel(p) for p in parts
                                                         if p is not None]))
             plant.step(period)

@@ -128,11 +128,12 @@ class StaticsTask(Task):
             travel = np.linalg.norm(tip[step] - start, axis=1)
             final = travel[-1]
             out["step_travel_mm"] = 1e3 * float(final)
-            out["step_overshoot_pct"] = 100.0 * float(travel.max() / final - 1.0)
-            outside = np.nonzero(np.abs(travel - final) > 0.02 * final)[0]
-            last = outside[-1] + 1 if outside.size else 0
-            out["step_settling_s"] = float(log["t"][step][min(last, step.sum() - 1)]
-                                           - log["t"][step][0])
+            if final > 1e-6:  # a step too short to move the tip has no overshoot or settling
+                out["step_overshoot_pct"] = 100.0 * float(travel.max() / final - 1.0)
+                outside = np.nonzero(np.abs(travel - final) > 0.02 * final)[0]
+                last = outside[-1] + 1 if outside.size else 0
+                out["step_settling_s"] = float(log["t"][step][min(last, step.sum() - 1)]
+                                               - log["t"][step][0])
         unloaded = tip[phase == 2]
         for k, mass in enumerate(self.payloads):
             loaded = tip[phase == 3 + k]
