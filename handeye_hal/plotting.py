@@ -17,7 +17,7 @@ from matplotlib.figure import Figure
 from handeye_hal.arrays import FloatArray
 from handeye_hal.runlog import RunLog
 
-__all__ = ["plot_standard", "time_plot", "xy_plot"]
+__all__ = ["plot_standard", "save_figure", "time_plot", "xy_plot"]
 
 
 def time_plot(
@@ -46,7 +46,7 @@ def time_plot(
         ax.legend(loc="upper right", fontsize="small")
     axes[-1, 0].set_xlabel(xlabel)
     fig.suptitle(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def xy_plot(
@@ -79,10 +79,11 @@ def xy_plot(
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
     ax.set_title(title)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
+    """Write ``fig`` as a PNG at ``path`` (creating its directory); return ``path``."""
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig).print_png(str(path))
