@@ -78,8 +78,8 @@ class Robot(Lifecycle, ABC):
         DeviceOperationError
             The robot does not support ``command.mode``.
         SafetyLimitError
-            A value is not finite, a position is outside the joint range or a velocity above
-            the joint's limit. Nothing is sent.
+            A value is not finite, a position is outside the joint range or a velocity or
+            acceleration above the joint's limit. Nothing is sent.
         """
         self.require_active("command")
         if command.mode not in self.command_modes:
@@ -99,14 +99,18 @@ class Robot(Lifecycle, ABC):
                     f"[{limits.lower[i]:.6g}, {limits.upper[i]:.6g}] for joint "
                     f"{self.joint_names[i]!r} of {self.name!r}; clip it to the joint range"
                 )
-        elif command.mode is CommandMode.VELOCITY:
-            bad = np.abs(values) > limits.max_velocity
+        elif command.mode in (CommandMode.VELOCITY, CommandMode.ACCELERATION):
+            what = command.mode.value
+            limit = limits.max_velocity if command.mode is CommandMode.VELOCITY \
+                else limits.max_acceleration
+            assert limit is not None
+            bad = np.abs(values) > limit
             if np.any(bad):
                 i = int(np.argmax(bad))
                 raise SafetyLimitError(
-                    f"velocity set-point {values[i]:.6g} above the limit "
-                    f"{limits.max_velocity[i]:.6g} for joint {self.joint_names[i]!r} "
-                    f"of {self.name!r}"
+                    f"{what} set-point {values[i]:.6g} above the limit "
+                    f"{limit[i]:.6g} for joint {self.joint_names[i]!r} "
+                    f"of {self.name!r}; scale it down"
                 )
         self._command(JointCommand(command.mode, values))
 

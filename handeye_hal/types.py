@@ -47,6 +47,8 @@ class CommandMode(enum.Enum):
     """Interruptible position set-point [rad or m]: a new one replaces the current motion."""
     VELOCITY = "velocity"
     """Joint velocity [rad/s or m/s]."""
+    ACCELERATION = "acceleration"
+    """Joint acceleration [rad/s² or m/s²], held until the next command (seed 000, ch. 5)."""
 
 
 @dataclass(frozen=True)
@@ -59,17 +61,24 @@ class JointLimits:
         Position range [rad for revolute, m for prismatic joints].
     max_velocity : ndarray, shape (n_joints,)
         Largest speed the joint can be commanded [rad/s or m/s]; ``inf`` when unbounded.
+    max_acceleration : ndarray, shape (n_joints,), or None
+        Largest acceleration the joint can be commanded [rad/s² or m/s²]; None (the
+        default) for unbounded.
     """
 
     lower: FloatArray
     upper: FloatArray
     max_velocity: FloatArray
+    max_acceleration: FloatArray | None = None
 
     def __post_init__(self) -> None:
         _freeze(self, "lower")
         n = self.lower.shape
         _freeze(self, "upper", n)
         _freeze(self, "max_velocity", n)
+        if self.max_acceleration is None:
+            object.__setattr__(self, "max_acceleration", np.full(n, np.inf))
+        _freeze(self, "max_acceleration", n)
         if np.any(self.upper < self.lower):
             raise ValueError(f"joint limits: upper {self.upper} below lower {self.lower}")
 

@@ -126,8 +126,11 @@ class ActionLayout:
                 low += list(limits.lower)
                 high += list(limits.upper)
             else:
-                low += list(-limits.max_velocity)
-                high += list(limits.max_velocity)
+                bound = limits.max_velocity if mode is CommandMode.VELOCITY \
+                    else limits.max_acceleration
+                assert bound is not None
+                low += list(-bound)
+                high += list(bound)
         if rig.has_gripper:
             low.append(0.0)
             high.append(1.0)

@@ -148,6 +148,66 @@ def test_set_points_interrupt_the_motion_and_limits_hold():
     assert max(abs(v) for v in speeds) <= 1.0
 
 
+def test_acceleration_commands_integrate_exactly_and_are_checked():
+    from handeye_hal.errors import SafetyLimitError
+    from handeye_hal.types import CommandMode, JointCommand
+
+    plant = ideal_plant()
+    robot = plant.devices.robot
+    robot.activate()
+    assert CommandMode.ACCELERATION in robot.command_modes
+    q0 = plant.trajectory.q.copy()
+    a = np.array([0.4, -0.3, 0.2])
+    robot.command(JointCommand(CommandMode.ACCELERATION, a))
+    for _ in range(5):  # any control period: 40 ms is 3.2 interrupts
+        plant.step(0.04)
+    np.testing.assert_allclose(plant.trajectory.q, q0 + 0.5 * a * 0.2**2, atol=1e-12)
+    np.testing.assert_allclose(robot.read_state().dq, a * 0.2, atol=1e-12)
+    snapshot = plant.get_state()  # the mode is part of the state
+    plant.step(0.04)
+    after = plant.trajectory.q.copy()
+    plant.set_state(snapshot)
+    plant.step(0.04)
+    np.testing.assert_array_equal(plant.trajectory.q, after)
+    with pytest.raises(SafetyLimitError, match=r"acceleration set-point .* above the limit"):
+        robot.command(JointCommand(CommandMode.ACCELERATION, np.array([0.0, 6.0, 0.0])))
+    robot.command(JointCommand(CommandMode.ACCELERATION, np.array([0.0, 0.0, 5.0])))
+    for _ in range(100):  # a joint driven into the end of its range stops there
+        plant.step(0.04)
+    assert plant.trajectory.q[2] == pytest.approx(3.4) and plant.trajectory.dq[2] == 0.0
+    target = inverse_kinematics([0.8, 0.0, 0.3])
+    robot.command(JointCommand(CommandMode.POSITION, target))  # back to set-points
+    assert plant.trajectory.commanded is None
+    plant.close()
+
+
+def test_a_start_in_motion_keeps_its_acceleration_until_commanded():
+    plant = ideal_plant()
+    q = inverse_kinematics([0.8, 0.0, 0.3])
+    plant.place_robot(q, dq=np.array([0.1, 0.0, 0.0]), acceleration=np.array([0.0, 0.5, 0.0]))
+    plant.step(0.1)
+    np.testing.assert_allclose(plant.trajectory.q - q, [0.01, 0.5 * 0.5 * 0.01, 0.0],
+                               atol=1e-12)
+    plant.close()
+
+
+def test_the_noise_level_scales_the_position_noise():
+    spreads = []
+    for level in (1.0, 4.0):
+        plant = OscarPlant(positioning_error=0.0, noise_level=level)
+        plant.place_object(0.8, 0.0)
+        plant.place_robot(inverse_kinematics([0.8, 0.0, 0.3]))
+        xs = []
+        for _ in range(60):
+            plant.step(0.04)
+            xs.append(find_blob(plant.frame()).x)
+        spreads.append(np.std(xs))
+        plant.close()
+    assert spreads[1] / spreads[0] == pytest.approx(4.0, rel=0.35)
+    with pytest.raises(ConfigError, match="noise_level"):
+        OscarPlant(noise_level=-1.0)
+
+
 def test_positioning_task_runs_and_records_every_step(tmp_path):
     scenario = load_scenario(SCENARIOS / "oscar-positioning.toml",
                              ["task.goals=12", "task.last=10"])

@@ -38,6 +38,8 @@ class LensEffects:
     distortion: bool = True
     blur: bool = True
     noise: bool = True
+    noise_level: float = 1.0
+    """Factor on the position noise (thesis 5.6.1's level l; 1 is chapter 3's)."""
 
 
 def project(points_camera: FloatArray, effects: LensEffects) -> FloatArray:
@@ -73,7 +75,7 @@ def render(T_base_camera: FloatArray, centre: FloatArray, radius: float,
     pixels = project(in_camera, effects)
     if effects.noise:
         area = cv2.contourArea(pixels.astype(np.float32))
-        sigma = np.array([0.010, 0.016]) * math.sqrt(max(area, 0.0))
+        sigma = effects.noise_level * np.array([0.010, 0.016]) * math.sqrt(max(area, 0.0))
         pixels = pixels + rng.normal(0.0, 1.0, 2) * sigma
     shift = 4  # sub-pixel vertices: 1/16 px
     polygon = np.round(pixels * (1 << shift)).astype(np.int32)

@@ -1,7 +1,8 @@
 """The OSCAR-6 plant: a kinematic arm with an eye-in-hand camera over a table.
 
-Joints 1-3 are commanded with interruptible position set-points (appendix C.3.1); joint 5
-keeps the camera looking down; 4 and 6 are fixed. Each set-point is reached with a small
+Joints 1-3 are commanded with interruptible position set-points (appendix C.3.1) or with
+joint accelerations (chapter 5's time-to-contact controller); joint 5 keeps the camera
+looking down; 4 and 6 are fixed. Each set-point is reached with a small
 positioning error (figure 3.8: at most about 0.5°, worst on joint 5), drawn per set-point.
 The scene holds one white disc on the table; tasks move it, move the arm to a start, turn
 the camera in the hand or change the object's size.
@@ -46,7 +47,7 @@ FRAME_PERIOD = 0.04
 
 
 class OscarRobot(Robot):
-    """Joints θ1, θ2, θ3 with interruptible position set-points.
+    """Joints θ1, θ2, θ3 with interruptible position set-points or accelerations.
 
     With the plant's ``altitude`` set (the ICANN-91 set-up), only θ1 and θ3 are exposed and
     the plant chooses θ2 so that the hand stays at that height.
@@ -56,8 +57,10 @@ class OscarRobot(Robot):
         super().__init__("oscar.robot")
         self._plant = plant
         self._index = [0, 2] if plant.altitude else [0, 1, 2]
+        n = len(self._index)
         self._limits = JointLimits(LOWER[self._index], UPPER[self._index],
-                                   np.full(len(self._index), plant.max_velocity))
+                                   np.full(n, plant.max_velocity),
+                                   np.full(n, plant.max_acceleration))
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -69,7 +72,9 @@ class OscarRobot(Robot):
 
     @property
     def command_modes(self) -> frozenset[CommandMode]:
-        return frozenset({CommandMode.POSITION})
+        if self._plant.altitude:  # θ2 follows θ3 through set-points only
+            return frozenset({CommandMode.POSITION})
+        return frozenset({CommandMode.POSITION, CommandMode.ACCELERATION})
 
     def _read_state(self) -> JointState:
         p = self._plant
@@ -78,6 +83,9 @@ class OscarRobot(Robot):
 
     def _command(self, command: JointCommand) -> None:
         values = command.values
+        if command.mode is CommandMode.ACCELERATION:
+            self._plant.trajectory.set_acceleration(values)
+            return
         if self._plant.altitude:
             values = np.array([values[0], self._plant.shoulder_for(values[1]), values[1]])
         self._plant.set_target(values)
@@ -112,12 +120,16 @@ class OscarPlant(Plant):
         Largest joint speed of the trajectory generator [rad/s].
     accel_time : float
         Constant acceleration/deceleration time [s].
+    max_acceleration : float
+        Largest joint acceleration a command may ask for [rad/s²].
     positioning_error : float
         Largest positioning error of joints 1-3 [rad]; joint 5's is twice this.
     object_radius : float
         Radius of the white disc [m].
     tilt, offset, distortion, blur, noise : bool
         Lens effects (section 3.1.2).
+    noise_level : float
+        Factor on the position noise (1: section 3.1.2's; thesis 5.6.1 goes up to 7).
     altitude : float
         0 for the 3-D arm; a height [m] for the ICANN-91 set-up: the robot exposes θ1 and
         θ3 only, and θ2 keeps the hand at this height.
@@ -130,27 +142,31 @@ class OscarPlant(Plant):
     })
 
     def __init__(self, *, max_velocity: RadiansPerSecond = 1.0, accel_time: Seconds = 0.2,
-                 positioning_error: Radians = math.radians(0.25),
+                 max_acceleration: float = 5.0, positioning_error: Radians = math.radians(0.25),
                  object_radius: Meters = 0.025, tilt: bool = True, offset: bool = True,
                  distortion: bool = True, blur: bool = True, noise: bool = True,
-                 altitude: Meters = 0.0) -> None:
+                 noise_level: float = 1.0, altitude: Meters = 0.0) -> None:
         for key, value in (("max_velocity", max_velocity), ("accel_time", accel_time),
+                           ("max_acceleration", max_acceleration),
                            ("object_radius", object_radius)):
             if not value > 0:
                 raise ConfigError(f"must be > 0, got {value}", path=key)
         if not 0 <= positioning_error < math.radians(5):
             raise ConfigError(f"must be in [0, 5°), got {positioning_error} rad",
                               path="positioning_error")
+        if not 0 <= noise_level <= 20:
+            raise ConfigError(f"must be in [0, 20], got {noise_level}", path="noise_level")
         if altitude < 0 or altitude > 0.8:
             raise ConfigError(f"must be 0 (3-D) or a height up to 0.8 m, got {altitude}",
                               path="altitude")
         self.altitude = altitude
         self.max_velocity = max_velocity
+        self.max_acceleration = max_acceleration
         self.accel_time = accel_time
         self.positioning_error = positioning_error
         self.initial_radius = object_radius
         self.effects = lens.LensEffects(tilt=tilt, offset=offset, distortion=distortion,
-                                        blur=blur, noise=noise)
+                                        blur=blur, noise=noise, noise_level=noise_level)
         self._devices = DeviceSet(robot=OscarRobot(self), camera=OscarCamera(self))
         self.reset(0)
 
@@ -175,8 +191,7 @@ class OscarPlant(Plant):
         home = HOME.copy()
         if self.altitude:  # the hand starts at the height it keeps
             home[1] = self.shoulder_for(home[2])
-        self.trajectory = TrajectoryGenerator(home, np.full(3, self.max_velocity),
-                                              self.accel_time)
+        self.trajectory = self._generator(home)
         self._error = np.zeros(3)
         self._error5 = 0.0
         self._clock = InterruptClock()
@@ -186,7 +201,11 @@ class OscarPlant(Plant):
         self._frame: Frame | None = None
 
     def step(self, dt: float) -> None:
-        for _ in range(self._clock.advance(dt)):
+        interrupts = self._clock.advance(dt)
+        if self.trajectory.commanded is not None:  # accelerations: exact over any dt
+            self.trajectory.integrate(dt)
+            return
+        for _ in range(interrupts):
             self.trajectory.tick()
 
     def get_state(self) -> dict[str, FloatArray]:
@@ -257,12 +276,21 @@ class OscarPlant(Plant):
         self.object = np.array([x, y], dtype=float)
         self._frame = None
 
-    def place_robot(self, q: FloatArray) -> None:
-        """Move the arm to ``q`` (θ1-θ3) at once, at rest (a new start)."""
-        q = np.clip(as_vector(q, 3, "q"), LOWER, UPPER)
-        self.trajectory = TrajectoryGenerator(q, np.full(3, self.max_velocity),
-                                              self.accel_time)
+    def place_robot(self, q: FloatArray, dq: FloatArray | None = None,
+                    acceleration: FloatArray | None = None) -> None:
+        """Move the arm to ``q`` (θ1-θ3) at once (a new start): at rest, or moving at ``dq``
+        [rad/s] under ``acceleration`` [rad/s²] (acceleration mode) until commanded."""
+        self.trajectory = self._generator(np.clip(as_vector(q, 3, "q"), LOWER, UPPER))
+        if dq is not None:
+            self.trajectory.dq = np.clip(as_vector(dq, 3, "dq"), -self.max_velocity,
+                                         self.max_velocity)
+            self.trajectory.set_acceleration(np.zeros(3) if acceleration is None
+                                             else as_vector(acceleration, 3, "acceleration"))
         self._frame = None
+
+    def _generator(self, q: FloatArray) -> TrajectoryGenerator:
+        return TrajectoryGenerator(q, np.full(3, self.max_velocity), self.accel_time,
+                                   lower=LOWER, upper=UPPER)
 
     def tool_pose(self) -> FloatArray:
         """``T_base_tool`` (4, 4) of the actual joints, joint 5's error included."""
