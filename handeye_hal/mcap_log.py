@@ -12,85 +12,37 @@ shows them with no set-up):
 * metadata ``config`` (the resolved scenario) at the start, ``metrics`` and ``manifest``
   at the end.
 
-Log time is the simulated time. A writer thread encodes and writes the messages (the
-frames' JPEG and zstd release the interpreter, so on two cores the loop hardly waits; a
-bounded queue holds it back if the writer falls behind, so nothing is dropped). Messages
-go into zstd chunks of ``chunk_size`` bytes as they come, so a run killed mid-way leaves
-every closed chunk readable (``mcap.stream_reader.StreamReader`` reads them; the summary
-at the end makes the file seekable). Extra ``recording``; pillow (with matplotlib)
-encodes the frames.
+Log time is the simulated time. The loop only hands each tick's values, frame and poses as
+raw arrays through a pipe to a writer process (:mod:`handeye_hal.mcap_writer`), which
+encodes and writes them; the pipe holds the loop back if the writer falls behind, so
+nothing is dropped. Messages go into zstd chunks of ``chunk_size`` bytes as they come, and
+a writer whose run was killed still finishes the file. Extra ``recording`` (mcap, and
+OpenCV to encode the frames).
 """
 
 from __future__ import annotations
 
-import base64
-import io
 import json
-import math
-import queue
-import threading
+import struct
+import subprocess
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any
 
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
+from handeye_hal.mcap_writer import HEADER
 from handeye_hal.signals import Signal
 from handeye_hal.types import Frame
 
 __all__ = ["McapLog", "can_messages"]
 
-_TIME = {"type": "object", "properties": {"sec": {"type": "integer"},
-                                           "nsec": {"type": "integer"}}}
-_VECTOR = {"type": "object", "properties": {k: {"type": "number"} for k in "xyz"}}
-SCHEMAS: dict[str, dict[str, Any]] = {
-    "foxglove.CompressedImage": {"type": "object", "properties": {
-        "timestamp": _TIME, "frame_id": {"type": "string"},
-        "data": {"type": "string", "contentEncoding": "base64"},
-        "format": {"type": "string"}}},
-    "foxglove.FrameTransforms": {"type": "object", "properties": {"transforms": {
-        "type": "array", "items": {"type": "object", "properties": {
-            "timestamp": _TIME, "parent_frame_id": {"type": "string"},
-            "child_frame_id": {"type": "string"}, "translation": _VECTOR,
-            "rotation": {"type": "object",
-                         "properties": {k: {"type": "number"} for k in "xyzw"}}}}}}},
-    "handeye.CanFrame": {"type": "object", "properties": {
-        "timestamp": {"type": "number"}, "id": {"type": "integer"},
-        "extended": {"type": "boolean"}, "data": {"type": "string"}}},
-}
-
-
-def _stamp(t: float) -> dict[str, int]:
-    ns = round(t * 1e9)
-    return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
-
-
-def _plain(value: Any) -> Any:
-    """JSON-ready: arrays as (nested) lists, NaN and infinities as null."""
-    array = np.asarray(value, dtype=float)
-    if array.ndim == 0:
-        x = float(array)
-        return x if math.isfinite(x) else None
-    return [_plain(v) for v in array]
-
-
-def quaternion(rotation: FloatArray) -> dict[str, float]:
-    """The unit quaternion (x, y, z, w) of a rotation matrix (3, 3)."""
-    m = np.asarray(rotation, dtype=float)
-    w = math.sqrt(max(0.0, 1.0 + m[0, 0] + m[1, 1] + m[2, 2])) / 2
-    x = math.copysign(math.sqrt(max(0.0, 1.0 + m[0, 0] - m[1, 1] - m[2, 2])) / 2,
-                      m[2, 1] - m[1, 2])
-    y = math.copysign(math.sqrt(max(0.0, 1.0 - m[0, 0] + m[1, 1] - m[2, 2])) / 2,
-                      m[0, 2] - m[2, 0])
-    z = math.copysign(math.sqrt(max(0.0, 1.0 - m[0, 0] - m[1, 1] + m[2, 2])) / 2,
-                      m[1, 0] - m[0, 1])
-    return {"x": x, "y": y, "z": z, "w": w}
-
 
 class McapLog:
-    """Writes ``run.mcap`` as a run goes.
+    """Writes ``run.mcap`` as a run goes, through a writer process.
 
     Parameters
     ----------
@@ -100,112 +52,103 @@ class McapLog:
     config : str
         The resolved scenario (TOML), as the ``config`` metadata.
     chunk_size : int
-        Bytes per chunk: what a killed run can lose at most.
+        Bytes per chunk: what a killed writer can lose at most.
     """
 
     def __init__(self, path: Path, signals: Sequence[Signal], config: str, *,
                  chunk_size: int = 256 * 1024) -> None:
         try:
-            from mcap.writer import Writer
+            import cv2  # noqa: F401 (the writer needs both)
+            import mcap  # noqa: F401
         except ImportError as exc:
-            raise ConfigError("MCAP recording needs the `mcap` package: pip install "
+            raise ConfigError(f"MCAP recording needs {exc.name!r}: pip install "
                               "'handeye-hal[recording]'", path="recording.mcap") from exc
-        self._file: BinaryIO = open(path, "wb")  # noqa: SIM115 (closed in finish)
-        self._writer = Writer(self._file, chunk_size=chunk_size)
-        self._writer.start(profile="", library="handeye-hal")
-        self._signals = tuple(signals)
-        schema = {"type": "object", "properties": {
-            s.name: ({"type": ["number", "null"]} if not s.shape else
-                     {"type": "array"}) | {"description": f"{s.description} [{s.unit}]"}
-            for s in self._signals}}
-        self._channels = {"/signals": self._channel("/signals", "handeye.Signals", schema)}
-        for topic, name in (("/camera", "foxglove.CompressedImage"),
-                            ("/tf", "foxglove.FrameTransforms"), ("/can", "handeye.CanFrame")):
-            self._channels[topic] = self._channel(topic, name, SCHEMAS[name])
-        self._writer.add_metadata("config", {"scenario.toml": config})
+        Path(path).open("wb").close()  # a path we cannot write fails here, not mid-run
+        self._layout = [(s.name, tuple(s.shape)) for s in signals]
+        self._process = subprocess.Popen(
+            [sys.executable, "-m", "handeye_hal.mcap_writer", str(path)],
+            stdin=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+            bufsize=0)  # records go straight to the pipe: a frame is not copied twice
+        _widen(self._process.stdin)
         self._sequence = -1
+        self._pose_names: tuple[str, ...] = ()
         self._closed = False
-        self._queue: queue.Queue[tuple[str, float, Any] | None] = queue.Queue(maxsize=64)
-        self._failure: BaseException | None = None
-        self._thread = threading.Thread(target=self._drain, name="mcap-writer", daemon=True)
-        self._thread.start()
+        header = {"chunk_size": chunk_size, "config": config,
+                  "signals": [[s.name, list(s.shape), s.unit, s.description] for s in signals]}
+        self._send(b"H", 0.0, json.dumps(header).encode())
 
-    def _drain(self) -> None:
-        """The writer thread: encode and write what the loop queued, in order."""
-        while (item := self._queue.get()) is not None:
-            topic, t, content = item
-            try:
-                self._add(topic, t, content() if callable(content) else content)
-            except BaseException as exc:  # reported by the next append, or finish
-                self._failure = exc
+    def _send(self, kind: bytes, t: float, *parts: bytes | memoryview) -> None:
+        """One record; its payload given in parts, written without joining them."""
+        stdin = self._process.stdin
+        assert stdin is not None
+        try:
+            for part in (HEADER.pack(kind, t, sum(memoryview(p).nbytes for p in parts)),
+                         *parts):
+                view = memoryview(part)
+                while view.nbytes:  # an unbuffered pipe may take part of a write
+                    view = view[stdin.write(view) or 0:]
+        except (BrokenPipeError, OSError) as exc:
+            raise OSError(f"writing run.mcap failed: {self._failure()}") from exc
 
-    def _put(self, topic: str, t: float, content: Any) -> None:
-        if self._failure is not None:
-            raise OSError(f"writing run.mcap failed: {self._failure}") from self._failure
-        self._queue.put((topic, t, content))
-
-    def _channel(self, topic: str, name: str, schema: dict[str, Any]) -> int:
-        schema_id = self._writer.register_schema(name=name, encoding="jsonschema",
-                                                 data=json.dumps(schema).encode())
-        return self._writer.register_channel(topic=topic, message_encoding="json",
-                                             schema_id=schema_id)
-
-    def _add(self, topic: str, t: float, message: Mapping[str, Any]) -> None:
-        ns = round(t * 1e9)
-        self._writer.add_message(self._channels[topic], log_time=ns, publish_time=ns,
-                                 data=json.dumps(message, separators=(",", ":")).encode())
+    def _failure(self) -> str:
+        self._process.wait(timeout=10)
+        assert self._process.stderr is not None
+        tail = self._process.stderr.read()[-2000:].decode(errors="replace").strip()
+        return tail.splitlines()[-1] if tail else f"the writer exited {self._process.returncode}"
 
     def append(self, t: float, values: Mapping[str, Any], frame: Frame | None = None,
                poses: Mapping[str, FloatArray] | None = None) -> None:
         """One tick: its signals, the frame if it is new, the plant's poses."""
-        copied = {name: np.array(v, dtype=float) for name, v in values.items()}
-        self._put("/signals", t, lambda: {name: _plain(v) for name, v in copied.items()})
+        flat = [np.ravel(np.asarray(values.get(name, np.full(shape, np.nan)), dtype="<f8"))
+                for name, shape in self._layout]
+        self._send(b"S", t, np.concatenate(flat).tobytes() if flat else b"")
         if frame is not None and frame.sequence != self._sequence:
             self._sequence = frame.sequence
-            image, stamp = frame.image, frame.t  # frames are read-only: no copy needed
-            self._put("/camera", stamp, lambda: {
-                "timestamp": _stamp(stamp), "frame_id": "camera", "format": "jpeg",
-                "data": _jpeg(image)})
+            image = np.ascontiguousarray(frame.image, dtype=np.uint8)
+            channels = image.shape[2] if image.ndim == 3 else 1
+            self._send(b"F", frame.t, struct.pack("<III", image.shape[0], image.shape[1],
+                                                  channels), memoryview(image.data).cast("B"))
         if poses:
-            self._put("/tf", t, {"transforms": [
-                {"timestamp": _stamp(t), "parent_frame_id": "base", "child_frame_id": name,
-                 "translation": dict(zip("xyz", map(float, pose[:3, 3]), strict=True)),
-                 "rotation": quaternion(pose[:3, :3])} for name, pose in poses.items()]})
+            names = tuple(poses)
+            if names != self._pose_names:
+                self._pose_names = names
+                self._send(b"N", t, json.dumps(list(names)).encode())
+            self._send(b"P", t, np.array([poses[n] for n in names], dtype="<f8").tobytes())
 
     def add_can(self, frames: Iterable[tuple[float, int, bool, bytes]], start: float) -> int:
         """CAN frames (wall timestamp, id, extended, data), their times counted from
         ``start`` (the run's first frame); returns how many."""
-        count = 0
-        for stamp, arbitration_id, extended, data in frames:
-            self._put("/can", max(0.0, stamp - start), {
-                "timestamp": stamp, "id": arbitration_id, "extended": extended,
-                "data": data.hex()})
-            count += 1
-        return count
+        rows = [[max(0.0, stamp - start), stamp, arbitration_id, extended, data.hex()]
+                for stamp, arbitration_id, extended, data in frames]
+        self._send(b"C", 0.0, json.dumps(rows).encode())
+        return len(rows)
 
     def finish(self, metadata: Mapping[str, Mapping[str, Any]]) -> None:
         """Write the metadata (e.g. ``metrics``, ``manifest``) and the summary; close."""
         if self._closed:
             return
         self._closed = True
-        self._queue.put(None)
-        self._thread.join()
+        self._send(b"M", 0.0, json.dumps(metadata, default=float).encode())
+        self._send(b"E", 0.0, b"")
+        assert self._process.stdin is not None and self._process.stderr is not None
+        self._process.stdin.close()
         try:
-            if self._failure is not None:
-                raise OSError(f"writing run.mcap failed: {self._failure}") from self._failure
-            for name, fields in metadata.items():
-                self._writer.add_metadata(name, {k: json.dumps(v) for k, v in fields.items()})
-            self._writer.finish()
+            if self._process.wait(timeout=120) != 0:
+                raise OSError(f"writing run.mcap failed: {self._failure()}")
         finally:
-            self._file.close()
+            self._process.stderr.close()
 
 
-def _jpeg(image: np.ndarray) -> str:
-    from PIL import Image
+def _widen(pipe: Any) -> None:
+    """Make the pipe hold a few frames (Linux): a frame then goes in one write, and the
+    loop does not wait on the writer's every read (measured: 0.8 ms a frame at 64 KiB)."""
+    try:
+        import fcntl
 
-    buffer = io.BytesIO()
-    Image.fromarray(image).save(buffer, format="JPEG", quality=90)
-    return base64.b64encode(buffer.getvalue()).decode("ascii")
+        size = int(Path("/proc/sys/fs/pipe-max-size").read_text())
+        fcntl.fcntl(pipe.fileno(), getattr(fcntl, "F_SETPIPE_SZ", 1031), min(size, 4 << 20))
+    except (ImportError, OSError, ValueError):
+        pass  # another OS, or a smaller limit: slower, not wrong
 
 
 def can_messages(path: Path) -> tuple[list[tuple[float, int, bool, bytes]], float]:

@@ -92,6 +92,16 @@ def test_a_killed_run_leaves_a_readable_mcap_file(tmp_path):
             pass
     assert len(read) > 50
     assert any("t" in message for message in read)
+    deadline = time.monotonic() + 20  # the writer process finishes the file on its own
+    summary = None
+    while summary is None and time.monotonic() < deadline:
+        time.sleep(0.5)
+        with open(path, "rb") as f:
+            try:
+                summary = make_reader(f).get_summary()
+            except Exception:  # not finished yet
+                summary = None
+    assert summary is not None and summary.statistics.message_count >= len(read)
 
 
 def test_export_mcap_of_a_run_directory_with_a_can_trace(tmp_path):

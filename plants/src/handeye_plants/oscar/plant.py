@@ -238,7 +238,8 @@ class OscarPlant(Plant):
                 "object_position": np.r_[self.object, 0.0]}
 
     def poses(self) -> dict[str, FloatArray]:
-        return {"tool": self.tool_pose(), "camera": self.camera_pose()}
+        tool = self.tool_pose()  # once: forward kinematics is most of a tick's recording
+        return {"tool": tool, "camera": tool @ self._in_hand()}
 
     def _adjust(self, name: str, value: float) -> None:
         if name == "camera_rotation":
@@ -300,10 +301,14 @@ class OscarPlant(Plant):
 
     def camera_pose(self) -> FloatArray:
         """``T_base_camera`` (4, 4): the tool pose turned by the camera's rotation in the hand."""
+        return self.tool_pose() @ self._in_hand()
+
+    def _in_hand(self) -> FloatArray:
+        """``T_tool_camera`` (4, 4): the camera's rotation in the hand."""
         c, s = math.cos(self.camera_rotation), math.sin(self.camera_rotation)
         in_hand = np.eye(4)
         in_hand[:2, :2] = [[c, -s], [s, c]]
-        return self.tool_pose() @ in_hand
+        return in_hand
 
     def object_in_image(self) -> tuple[float, float]:
         """Where the object's centre projects, relative to the image centre [px] (truth)."""
