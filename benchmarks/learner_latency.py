@@ -5,9 +5,11 @@ OSCAR (5-27-3, 40 ms), each in a real-time run (``realtime = true``) with ``lear
 ``frozen`` (no learning at all: the baseline), ``inline``, ``thread`` and ``process``: the
 median and 99th percentile of a tick's wall time (sense to record, from the manifest) and
 the overruns, and the p99 of each against the baseline's. The thesis's reason to run the
-learner as a process of its own (4.2.4): the tick must never wait for learning.
+learner as a process of its own (4.2.4): the tick must never wait for learning. A p99 of
+a 30 s run moves by tens of per cent from run to run on a shared machine, so the modes run
+in turn ``--repeats`` times and each figure is the median over the repeats.
 
-    python benchmarks/learner_latency.py            # 30 s of each run (about 4 minutes)
+    python benchmarks/learner_latency.py            # 3 × 30 s of each run (about 12 minutes)
     python benchmarks/learner_latency.py --short    # 2 s each (CI: correctness only)
 """
 
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
@@ -42,18 +45,25 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", action="store_true")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each mode, in turn")
     args = parser.parse_args()
-    seconds = 2.0 if args.short else 30.0
-    table = {case: {mode: measure(scenario, mode, seconds) for mode in MODES}
-             for case, scenario in CASES.items()}
+    seconds, repeats = (2.0, 1) if args.short else (30.0, args.repeats)
+    table = {}
+    for case, scenario in CASES.items():
+        runs: dict[str, list[dict[str, float]]] = {mode: [] for mode in MODES}
+        for _ in range(repeats):  # in turn, so that a slow spell of the machine hits all
+            for mode in MODES:
+                runs[mode].append(measure(scenario, mode, seconds))
+        table[case] = {mode: {key: statistics.median(run[key] for run in rows)
+                              for key in rows[0]} for mode, rows in runs.items()}
     for rows in table.values():
         for row in rows.values():
             row["p99_over_frozen"] = row["p99_ms"] / rows["frozen"]["p99_ms"]
     if args.json:
         print(json.dumps(table, indent=2))
         return
-    print(f"real-time runs of {seconds:g} s" + (" (short run: not a measurement)"
-                                                 if args.short else ""))
+    print(f"real-time runs of {seconds:g} s, median of {repeats}" +
+          (" (short run: not a measurement)" if args.short else ""))
     for case, rows in table.items():
         print(f"{case}")
         print(f"  {'learning':8s} {'median':>9s} {'p99':>9s} {'p99/frozen':>11s} "

@@ -5,7 +5,7 @@ session: in a plain loop of ``run_scenario``; as a sweep on an embedded cluster 
 worker; and of two. Prints the speed-up of two workers over one (target ≥ 1.8× on two
 cores) and the engine's overhead per run against the plain loop (target ≤ 5 %).
 
-    python benchmarks/sweep_speedup.py            # 8 runs of 30 s simulated
+    python benchmarks/sweep_speedup.py            # 8 runs of 300 s simulated (≈ 6 s each)
     python benchmarks/sweep_speedup.py --short    # 2 runs of 2 s (CI: correctness only)
 """
 
@@ -32,7 +32,7 @@ def main() -> None:
     parser.add_argument("--short", action="store_true")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
-    runs, duration = (2, 2.0) if args.short else (8, 30.0)
+    runs, duration = (2, 2.0) if args.short else (8, 300.0)
     seeds = list(range(1, runs + 1))
     settings = [f"duration={duration}", "recording.plots=false"]
     figures: dict[str, float] = {}

@@ -11,7 +11,9 @@ controller, which stops it.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import signal
 import sys
 import threading
@@ -54,6 +56,8 @@ def _receive(stream: IO[bytes], learner: Learner, stop: threading.Event,
 
 def main() -> int:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the controller stops us
+    with contextlib.suppress(OSError):  # the control loop comes first where cores are few
+        os.nice(10)
     source, sink = sys.stdin.buffer, sys.stdout.buffer
     config = read_frame(source)
     weights = read_frame(source)
