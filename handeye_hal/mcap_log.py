@@ -61,15 +61,17 @@ class McapLog:
             import cv2  # noqa: F401 (the writer needs both)
             import mcap  # noqa: F401
         except ImportError as exc:
-            raise ConfigError(f"MCAP recording needs {exc.name!r}: pip install "
+            raise ConfigError(f"MCAP recording needs {exc.name or str(exc)!r}: pip install "
                               "'handeye-hal[recording]'", path="recording.mcap") from exc
         Path(path).open("wb").close()  # a path we cannot write fails here, not mid-run
         self._layout = [(s.name, tuple(s.shape)) for s in signals]
         self._process = subprocess.Popen(
             [sys.executable, "-m", "handeye_hal.mcap_writer", str(path)],
-            stdin=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True,
+            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            start_new_session=True,
             bufsize=0)  # records go straight to the pipe: a frame is not copied twice
         _widen(self._process.stdin)
+        self._error: str | None = None
         self._sequence = -1
         self._pose_names: tuple[str, ...] = ()
         self._closed = False
@@ -91,10 +93,14 @@ class McapLog:
             raise OSError(f"writing run.mcap failed: {self._failure()}") from exc
 
     def _failure(self) -> str:
-        self._process.wait(timeout=10)
-        assert self._process.stderr is not None
-        tail = self._process.stderr.read()[-2000:].decode(errors="replace").strip()
-        return tail.splitlines()[-1] if tail else f"the writer exited {self._process.returncode}"
+        """The writer's last error line (read once, kept: a later call says the same)."""
+        if self._error is None:
+            self._process.wait(timeout=10)
+            assert self._process.stderr is not None
+            tail = self._process.stderr.read()[-2000:].decode(errors="replace").strip()
+            self._error = tail.splitlines()[-1] if tail else \
+                f"the writer exited {self._process.returncode}"
+        return self._error
 
     def append(self, t: float, values: Mapping[str, Any], frame: Frame | None = None,
                poses: Mapping[str, FloatArray] | None = None) -> None:
@@ -128,14 +134,20 @@ class McapLog:
         if self._closed:
             return
         self._closed = True
-        self._send(b"M", 0.0, json.dumps(metadata, default=float).encode())
-        self._send(b"E", 0.0, b"")
         assert self._process.stdin is not None and self._process.stderr is not None
-        self._process.stdin.close()
         try:
+            if self._error is not None:  # the writer died earlier: say why, once more
+                raise OSError(f"writing run.mcap failed: {self._error}")
+            self._send(b"M", 0.0, json.dumps(metadata, default=float).encode())
+            self._send(b"E", 0.0, b"")
+            self._process.stdin.close()
             if self._process.wait(timeout=120) != 0:
                 raise OSError(f"writing run.mcap failed: {self._failure()}")
         finally:
+            if not self._process.stdin.closed:
+                self._process.stdin.close()
+            if self._process.poll() is None:
+                self._process.wait(timeout=120)
             self._process.stderr.close()
 
 

@@ -84,6 +84,7 @@ def _jpeg(image: np.ndarray) -> str:
     interpreter lock (Pillow holds it: measured, the loop ran at half speed beside it)."""
     import cv2
 
+    cv2.setNumThreads(1)  # this process's work is one frame at a time; the loop needs a core
     if image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)  # OpenCV writes BGR
     ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, 90])
@@ -186,7 +187,10 @@ def main(argv: list[str] | None = None) -> int:
     """Write the file at ``argv[0]`` from the records on standard input."""
     import signal
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run stops us, by its end record
+    # the run stops us, by its end record or by closing our input: a Ctrl-C or a SIGTERM
+    # sent to the whole process group must not cut the file short
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, signal.SIG_IGN)
     path = (argv if argv is not None else sys.argv[1:])[0]
     stream = sys.stdin.buffer
     writer: _Writer | None = None

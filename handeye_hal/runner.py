@@ -178,9 +178,11 @@ def finish_mcap(mcap: McapLog, directory: Path, metrics: dict[str, float], statu
     """The CAN trace's frames, the metrics and the status into ``run.mcap``, then its
     summary; never raises (the log matters more)."""
     try:
-        frames, start = can_messages(directory / "can.log")
-        mcap.add_can(frames, start)
-        mcap.finish({"metrics": metrics, "manifest": {"status": status}})
+        try:
+            frames, start = can_messages(directory / "can.log")
+            mcap.add_can(frames, start)
+        finally:  # the file gets its metrics and summary even without the CAN trace
+            mcap.finish({"metrics": metrics, "manifest": {"status": status}})
     except Exception as exc:
         log.warning("run.mcap could not be finished: %s", exc)
 

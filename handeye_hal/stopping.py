@@ -1,11 +1,13 @@
 """Stopping a run by signal without losing its record.
 
 Ctrl-C (SIGINT) raises ``KeyboardInterrupt`` and SIGTERM raises :class:`Terminated`. Inside
-the loop (:func:`between_ticks`) both wait for the end of the current tick, so a signal never
-lands inside a simulator's C++ step (where exudyn would turn it into a ``SystemError``);
-elsewhere they raise at once. The run then writes everything it has. While
-it does (metrics, plots, the learned state, the manifest), a further Ctrl-C or SIGTERM
-only asks it to hurry: the optional parts are skipped, the manifest is still written.
+the loop (:func:`between_ticks`) the first waits for the end of the current tick, so a signal
+does not land inside a simulator's C++ step (where exudyn would turn it into a
+``SystemError``); a second one raises at once (as the first signal's kind), so a tick that
+blocks cannot hold the run. Elsewhere they raise at once. The run then writes everything
+it has. While it does (metrics, plots, the learned state, the manifest), a further Ctrl-C or
+SIGTERM only asks it to hurry: the optional parts are skipped, the manifest is still
+written.
 A run killed with SIGKILL keeps its manifest at ``"running"``; ``handeye check-run``
 tells that it was killed.
 """
@@ -13,6 +15,7 @@ tells that it was killed.
 from __future__ import annotations
 
 import contextlib
+import logging
 import signal
 import threading
 from collections.abc import Iterator
@@ -20,6 +23,8 @@ from types import FrameType
 from typing import Any
 
 __all__ = ["Terminated", "between_ticks", "shielded", "stop_signal", "terminate_raises"]
+
+log = logging.getLogger(__name__)
 
 
 class Terminated(BaseException):
@@ -72,6 +77,9 @@ def between_ticks() -> Iterator[PendingStop]:
     def handler(signum: int, frame: FrameType | None) -> None:
         if pending.signum is None:
             pending.signum = signum
+            log.warning("stopping after this tick (send the signal again to stop at once)")
+        else:  # a second one: a tick that blocks must not hold the run
+            pending.check()
 
     previous: dict[int, Any] = {s: signal.signal(s, handler)
                                 for s in (signal.SIGINT, signal.SIGTERM)}
@@ -88,9 +96,11 @@ def stop_signal(exc: BaseException) -> BaseException | None:
     A signal that lands while C++ code runs a Python callback (exudyn's user functions)
     surfaces as ``SystemError`` whose ``__cause__`` is the signal's exception.
     """
-    while exc is not None:
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:  # (a chain may loop)
         if isinstance(exc, (KeyboardInterrupt, Terminated)):
             return exc
+        seen.add(id(exc))
         exc = exc.__cause__ or exc.__context__  # type: ignore[assignment]
     return None
 

@@ -107,6 +107,22 @@ def test_bad_samples_are_refused_clearly(tmp_path, capsys, content, message):
     assert message in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("options, message", [
+    (["--hidden", "20", "--sizes", "20,50,100,200"], "at least 3 of each"),
+    (["--accuracy", "nan"], "positive, finite"),
+    (["--error-scale", "-1"], "positive, finite factor"),
+])
+def test_grids_and_scales_that_cannot_answer_are_refused(tmp_path, capsys, options, message):
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, (300, 2))
+    np.savez(tmp_path / "samples.npz", x=x, y=x[:, :1] ** 2)
+    code = main(["size-network", str(tmp_path / "samples.npz"), "--accuracy", "1",
+                 "--validation", "50", "--repeats", "1", "--out", str(tmp_path / "o"),
+                 *options])
+    assert code != 0
+    assert message in capsys.readouterr().err
+
+
 def test_a_missing_sample_file_is_refused_clearly(tmp_path, capsys):
     code = main(["size-network", str(tmp_path / "nothing.npz"), "--accuracy", "1"])
     assert code != 0

@@ -91,7 +91,10 @@ def _size_network(args: argparse.Namespace) -> int:
         print(f"{form:5s} AMEF({fit['pmin']}, {fit['pmax']}): leave-one-out RMS "
               f"{fit['leave_one_out_rms']:.3g}; ε0 = {args.accuracy:g} at {where}")
     answer = summary["answer"]
-    if answer is None:
+    if answer is None and summary["met_by_smallest"]:
+        print(f"ε0 = {args.accuracy:g} is met by the grid's smallest network already: try "
+              "fewer hidden units and samples (--hidden, --sizes) or a smaller --accuracy")
+    elif answer is None:
         print(f"no network of the grid's range reaches ε0 = {args.accuracy:g}: try more "
               "hidden units or samples (--hidden, --sizes) or a larger --accuracy")
     else:

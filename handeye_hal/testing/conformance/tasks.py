@@ -58,8 +58,8 @@ def check_task(factory: Callable[..., Task], params: dict[str, Any] | None = Non
                registry: Registry | None = None) -> Report:
     """Check a :class:`Task`: it runs in the loop, publishes its declared signals, its
     metrics come from the log alone (``handeye metrics`` gives the same), it plots, its
-    reward is finite, and the same seed gives the same references, signals and rewards
-    (another seed other ones, if it draws random numbers)."""
+    reward (if it declares one) is finite, and the same seed gives the same references,
+    signals and rewards (another seed other ones, if it draws random numbers)."""
     from handeye_hal.rescore import rescore
     from handeye_hal.runner import run_scenario
     from handeye_hal.scenario import parse_scenario
@@ -137,9 +137,11 @@ def _references(factory: Callable[..., Task], params: Mapping[str, Any],
                 observation = dataclasses.replace(observation, features=features)
             truth = plant.truth()
             task.judge(observation, reference, Command(), truth)
-            reward = float(task.reward(observation, reference, truth))
-            require(math.isfinite(reward), f"reward {reward} at tick {i}")
-            parts += [*values.values(), *truth.values(), reward]  # the scene it set up
+            parts += [*values.values(), *truth.values()]  # the scene it set up
+            if type(task).reward is not Task.reward:  # (only the Gymnasium adapter needs one)
+                reward = float(task.reward(observation, reference, truth))
+                require(math.isfinite(reward), f"reward {reward} at tick {i}")
+                parts.append(reward)
             seen.append(np.concatenate([np.zeros(0)] + [np.ravel(p) for p in parts
                                                         if p is not None]))
             plant.step(period)

@@ -153,7 +153,10 @@ def minimal_resources(model: AmefModel, accuracy: float, *,
     low, high = max(hidden_range[0], k0 / 1.1), min(hidden_range[1], k0 * 1.1)
     b_low, b_high = balance(low), balance(high)
     if math.isfinite(b_low) and math.isfinite(b_high) and b_low * b_high < 0:
-        k0 = brentq(balance, low, high, xtol=1e-6)
+        try:
+            k0 = brentq(balance, low, high, xtol=1e-6)
+        except (ValueError, RuntimeError):  # the contour left the model's sensible part
+            return best
         n0 = samples_for(k0)
         if n0 is not None:
             return k0, n0

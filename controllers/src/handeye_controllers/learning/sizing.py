@@ -104,11 +104,14 @@ def size_network(x: FloatArray, y: FloatArray, *, accuracy: float, seed: int,
     degrees); ``accuracy`` is the wanted ε0 in those units. Returns a JSON-ready summary,
     the grid of errors and the fitted model of each form.
     """
-    if accuracy <= 0:
-        raise ConfigError(f"accuracy {accuracy}: expected a positive error")
-    if len(hidden) * len(samples) < 6:
-        raise ConfigError(f"a grid of {len(hidden)}×{len(samples)} networks is too small "
-                          "to fit AMEF; give at least 6 (κ, N) points")
+    if not (math.isfinite(accuracy) and accuracy > 0):
+        raise ConfigError(f"accuracy {accuracy}: expected a positive, finite error")
+    if not (math.isfinite(error_scale) and error_scale > 0):
+        raise ConfigError(f"error scale {error_scale}: expected a positive, finite factor")
+    if len(set(hidden)) < 3 or len(set(samples)) < 3:
+        raise ConfigError(f"a grid of {len(set(hidden))} hidden-unit and {len(set(samples))} "
+                          "sample-size values cannot separate AMEF's κ and N terms; give at "
+                          "least 3 of each (--hidden, --sizes)")
     try:
         grid = size_grid(x, y, np.random.default_rng(seed), hidden=hidden, samples=samples,
                          repeats=repeats, validation=validation, evaluations=evaluations,
@@ -125,6 +128,8 @@ def size_network(x: FloatArray, y: FloatArray, *, accuracy: float, seed: int,
         models[form] = model
         fits[form] = _fit_summary(model, scores, accuracy, grid)
     chosen = min(FORMS, key=lambda f: fits[f]["leave_one_out_rms"])
+    # ε0 met by the grid's smallest network already: the answer is below the grid
+    easy = bool(models[chosen](grid.hidden.min(), grid.samples.min()) <= accuracy)
     minimal = fits[chosen]["minimal"]
     answer = None if minimal is None else {
         "form": chosen, "hidden": math.ceil(minimal["hidden"]),
@@ -137,7 +142,7 @@ def size_network(x: FloatArray, y: FloatArray, *, accuracy: float, seed: int,
                  "learning": grid.learning.tolist(),
                  "generalisation": grid.generalisation.tolist(),
                  "generalisation_sd": grid.generalisation_sd.tolist()},
-        "fits": fits, "answer": answer}
+        "fits": fits, "answer": answer, "met_by_smallest": easy}
     return summary, grid, models
 
 

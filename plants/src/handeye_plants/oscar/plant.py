@@ -281,6 +281,11 @@ class OscarPlant(Plant):
                     acceleration: FloatArray | None = None) -> None:
         """Move the arm to ``q`` (θ1-θ3) at once (a new start): at rest, or moving at ``dq``
         [rad/s] under ``acceleration`` [rad/s²] (acceleration mode) until commanded."""
+        if acceleration is not None and dq is None:
+            raise ConfigError("place_robot: an acceleration needs the start velocity dq too")
+        if dq is not None and self.altitude:
+            raise ConfigError("place_robot: the ICANN-91 set-up (altitude) starts at rest; "
+                              "its θ2 follows θ3 through set-points only")
         self.trajectory = self._generator(np.clip(as_vector(q, 3, "q"), LOWER, UPPER))
         if dq is not None:
             self.trajectory.dq = np.clip(as_vector(dq, 3, "dq"), -self.max_velocity,
