@@ -79,7 +79,10 @@ def test_the_learner_process_ends_when_the_controller_process_dies(tmp_path):
 
 def test_ctrl_c_reaches_the_controller_which_stops_its_learner():
     script = textwrap.dedent("""
-        import time, numpy as np
+        import signal, time, numpy as np
+        # Ctrl-C as at a terminal, even when this test runs where SIGINT is ignored (a
+        # background job): Python then installs no KeyboardInterrupt handler of its own
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         from handeye_controllers.learning.learner import ProcessLearner
         from handeye_controllers.learning.memory import FifoMemory
         from handeye_controllers.learning.network import Network
