@@ -18,7 +18,7 @@ import contextlib
 import logging
 import signal
 import threading
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from types import FrameType
 from typing import Any
 
@@ -35,21 +35,33 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
+Handler = Callable[[int, "FrameType | None"], None]
+
+
 @contextlib.contextmanager
-def terminate_raises() -> Iterator[None]:
-    """Within the block, SIGTERM raises :class:`Terminated` (in the main thread)."""
+def _handling(signals: tuple[int, ...], handler: Handler) -> Iterator[None]:
+    """Within the block ``handler`` takes ``signals`` (in the main thread: elsewhere
+    Python cannot install handlers, and the block runs unchanged); restored after."""
     if not _main_thread():
         yield
         return
+    previous: dict[int, Any] = {s: signal.signal(s, handler) for s in signals}
+    try:
+        yield
+    finally:
+        for number, old in previous.items():
+            signal.signal(number, old)
+
+
+@contextlib.contextmanager
+def terminate_raises() -> Iterator[None]:
+    """Within the block, SIGTERM raises :class:`Terminated` (in the main thread)."""
 
     def handler(signum: int, frame: FrameType | None) -> None:
         raise Terminated
 
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
+    with _handling((signal.SIGTERM,), handler):
         yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 class PendingStop:
@@ -70,9 +82,6 @@ class PendingStop:
 def between_ticks() -> Iterator[PendingStop]:
     """Within the block SIGINT and SIGTERM are held until the caller's next ``check()``."""
     pending = PendingStop()
-    if not _main_thread():
-        yield pending
-        return
 
     def handler(signum: int, frame: FrameType | None) -> None:
         if pending.signum is None:
@@ -81,13 +90,8 @@ def between_ticks() -> Iterator[PendingStop]:
         else:  # a second one: a tick that blocks must not hold the run
             pending.check()
 
-    previous: dict[int, Any] = {s: signal.signal(s, handler)
-                                for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with _handling((signal.SIGINT, signal.SIGTERM), handler):
         yield pending
-    finally:
-        for number, old in previous.items():
-            signal.signal(number, old)
 
 
 def stop_signal(exc: BaseException) -> BaseException | None:
@@ -109,17 +113,9 @@ def stop_signal(exc: BaseException) -> BaseException | None:
 def shielded() -> Iterator[threading.Event]:
     """Within the block SIGINT and SIGTERM set the yielded event instead of raising."""
     hurry = threading.Event()
-    if not _main_thread():
-        yield hurry
-        return
 
     def handler(signum: int, frame: FrameType | None) -> None:
         hurry.set()
 
-    previous: dict[int, Any] = {s: signal.signal(s, handler)
-                                for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with _handling((signal.SIGINT, signal.SIGTERM), handler):
         yield hurry
-    finally:
-        for number, old in previous.items():
-            signal.signal(number, old)

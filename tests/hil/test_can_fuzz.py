@@ -8,7 +8,7 @@ import sys
 import pytest
 
 from ..conftest import REPO
-from .test_hil import namespace_available
+from .namespace import namespace_available
 
 pytestmark = [pytest.mark.hil, pytest.mark.slow]
 

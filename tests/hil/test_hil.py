@@ -9,11 +9,7 @@ kernel has it).
 """
 
 import math
-import os
-import shutil
-import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import can
@@ -26,7 +22,8 @@ from handeye_hal.runner import plant_seed, run_scenario
 from handeye_hal.scenario import load_scenario
 from handeye_plants.softarm import SoftArmPlant
 
-from ..conftest import REPO, SCENARIOS
+from ..conftest import SCENARIOS
+from .namespace import SKIP_REASON, namespace_available, serve_and_run
 
 pytestmark = pytest.mark.hil
 
@@ -73,42 +70,17 @@ def test_virtual_bus_lockstep_reproduces_the_in_process_run(tmp_path, reference)
     assert (tmp_path / "run" / "can-busload.json").exists()
 
 
-def namespace_available():
-    if os.geteuid() != 0 or shutil.which("unshare") is None or shutil.which("ip") is None:
-        return False
-    probe = subprocess.run(["unshare", "-n", "true"], capture_output=True, check=False)
-    return probe.returncode == 0
-
-
-@pytest.mark.skipif(not namespace_available(),
-                    reason="udp_multicast across processes runs only inside a private network "
-                           "namespace (unshare -n, needs root): its multicast groups would "
-                           "otherwise leave the machine")
+@pytest.mark.skipif(not namespace_available(), reason=SKIP_REASON)
 def test_udp_multicast_between_processes_in_a_private_namespace(tmp_path, reference):
     out = tmp_path / "run"
     overrides = " ".join(f"--set '{o}'" for o in
                          [DURATION, *bus_overrides("udp_multicast", "239.74.163.2")])
-    script = tmp_path / "hil.sh"
-    script.write_text(textwrap.dedent(f"""\
-        set -eu
-        ip link set lo up
-        ip route add 224.0.0.0/4 dev lo
-        {sys.executable} -m handeye_hal.cli valve serve --plant softarm --joints 1 \\
-            --interface udp_multicast --channel 239.74.163.2 --lockstep --seed 1 \\
-            > {tmp_path}/server.out 2>&1 &
-        server=$!
-        for _ in $(seq 100); do grep -q serving {tmp_path}/server.out && break; sleep 0.1; done
-        {sys.executable} -m handeye_hal.cli run {SCENARIOS}/softarm-sine-pid-can.toml \\
-            --out {out} --no-progress {overrides}
-        kill -TERM $server
-        wait $server
-        echo "server exit $?"
-    """))
-    result = subprocess.run(["unshare", "-n", "bash", str(script)], capture_output=True,
-                            text=True, timeout=300, cwd=REPO, check=False)
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert "server exit 0" in result.stdout
-    assert "stopped:" in (tmp_path / "server.out").read_text()  # clean shutdown on SIGTERM
+    _, server = serve_and_run(
+        tmp_path, "--plant softarm --joints 1 --interface udp_multicast "
+                  "--channel 239.74.163.2 --lockstep --seed 1",
+        f"{sys.executable} -m handeye_hal.cli run {SCENARIOS}/softarm-sine-pid-can.toml "
+        f"--out {out} --no-progress {overrides}")
+    assert "stopped:" in server  # clean shutdown on SIGTERM
     assert_same_run(load_log(out), reference)
 
 

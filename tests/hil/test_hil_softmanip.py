@@ -7,7 +7,6 @@ readings and, in-process, the same tip pose and camera frames.
 """
 
 import math
-import subprocess
 import sys
 import textwrap
 
@@ -22,7 +21,7 @@ from handeye_hal.runner import plant_seed
 from handeye_plants.softmanip import SoftManipulatorPlant
 
 from ..conftest import REPO
-from .test_hil import namespace_available
+from .namespace import SKIP_REASON, namespace_available, serve_and_run
 
 pytestmark = pytest.mark.hil
 
@@ -90,10 +89,7 @@ def test_virtual_bus_drives_the_chambers_as_in_process():
     assert plant.truth()["tip_position"][0] != 0.0  # it did bend
 
 
-@pytest.mark.skipif(not namespace_available(),
-                    reason="udp_multicast across processes runs only inside a private network "
-                           "namespace (unshare -n, needs root): its multicast groups would "
-                           "otherwise leave the machine")
+@pytest.mark.skipif(not namespace_available(), reason=SKIP_REASON)
 def test_udp_multicast_units_in_another_process(tmp_path):
     reference, expected, _ = in_process(seed=1)
     reference.close()
@@ -116,26 +112,9 @@ def test_udp_multicast_units_in_another_process(tmp_path):
         driver.close()
         np.save("{tmp_path}/readings.npy", np.array(readings))
     """))
-    script = tmp_path / "hil.sh"
-    script.write_text(textwrap.dedent(f"""\
-        set -eu
-        ip link set lo up
-        ip route add 224.0.0.0/4 dev lo
-        {sys.executable} -m handeye_hal.cli valve serve --plant soft-manipulator \\
-            --interface udp_multicast --channel 239.74.163.3 --lockstep --seed 1 \\
-            > {tmp_path}/server.out 2>&1 &
-        server=$!
-        for _ in $(seq 100); do grep -q serving {tmp_path}/server.out && break; sleep 0.1; done
-        {sys.executable} {host}
-        kill -TERM $server
-        wait $server
-        echo "server exit $?"
-    """))
-    result = subprocess.run(["unshare", "-n", "bash", str(script)], capture_output=True,
-                            text=True, timeout=300, cwd=REPO, check=False)
-    assert result.returncode == 0, result.stdout + result.stderr
-    assert "server exit 0" in result.stdout
-    server = (tmp_path / "server.out").read_text()
+    _, server = serve_and_run(
+        tmp_path, "--plant soft-manipulator --interface udp_multicast "
+                  "--channel 239.74.163.3 --lockstep --seed 1", f"{sys.executable} {host}")
     assert "serving 3 servo-valve node(s)" in server
     wire = np.array([on_the_wire(r, 300e3) for r in expected])
     np.testing.assert_allclose(np.load(tmp_path / "readings.npy"), wire, atol=1e-9)

@@ -16,13 +16,14 @@ from __future__ import annotations
 
 import io
 import math
+import struct
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
 __all__ = [
     "COUNTS", "DEVICE_TYPE", "EMCY_CODES", "ENCODER_COUNTS", "GROUPS", "MASTER_NODE_ID",
     "OBJECTS", "ControlBit", "ObjectEntry", "ObjectGroup", "State", "StatusBit", "build_od",
-    "eds_text", "load_od",
+    "eds_text", "emcy_payload", "load_od",
 ]
 
 PROFILE = 408
@@ -71,6 +72,13 @@ EMCY_CODES = {
     "pdo_length": 0x8210,  # a frame of the wrong length (PDO, SYNC, NMT)
     "reset": 0x0000,  # error reset / no error
 }
+
+
+def emcy_payload(reason: str, extra: bytes = b"") -> bytes:
+    """The 8 bytes of an EMCY frame: the code of ``reason`` (:data:`EMCY_CODES`), the error
+    register (generic error, 0 for a reset) and up to 5 manufacturer bytes."""
+    register = 0 if reason == "reset" else 0x01
+    return struct.pack("<HB", EMCY_CODES[reason], register) + extra.ljust(5, b"\x00")[:5]
 
 
 @dataclass(frozen=True)

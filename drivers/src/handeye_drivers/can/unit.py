@@ -312,10 +312,7 @@ class ServoValveUnits:
             self._emcy(node, reason)  # the safe state applies from the next plant step
 
     def _emcy(self, node: Node, reason: str, extra: bytes = b"") -> None:
-        code = od.EMCY_CODES[reason]
-        register = 0 if reason == "reset" else 0x01
-        payload = struct.pack("<HB", code, register) + extra.ljust(5, b"\x00")[:5]
-        self._send(od.EMCY_BASE + node.node_id, payload)
+        self._send(od.EMCY_BASE + node.node_id, od.emcy_payload(reason, extra))
 
     def _count_malformed(self, node: Node | None) -> None:
         """One malformed frame; each node it concerns (all, for SYNC and NMT) sends EMCY
