@@ -101,9 +101,7 @@ class Robot(Lifecycle, ABC):
                 )
         elif command.mode in (CommandMode.VELOCITY, CommandMode.ACCELERATION):
             what = command.mode.value
-            limit = limits.max_velocity if command.mode is CommandMode.VELOCITY \
-                else limits.max_acceleration
-            assert limit is not None
+            limit = limits.bound(command.mode)
             bad = np.abs(values) > limit
             if np.any(bad):
                 i = int(np.argmax(bad))

@@ -64,7 +64,8 @@ class McapLog:
             raise ConfigError(f"MCAP recording needs {exc.name or str(exc)!r}: pip install "
                               "'handeye-hal[recording]'", path="recording.mcap") from exc
         Path(path).open("wb").close()  # a path we cannot write fails here, not mid-run
-        self._layout = [(s.name, tuple(s.shape)) for s in signals]
+        # each signal's name and its value when a tick lacks it (NaN of its shape)
+        self._layout = [(s.name, np.full(tuple(s.shape), np.nan)) for s in signals]
         self._process = subprocess.Popen(
             [sys.executable, "-m", "handeye_hal.mcap_writer", str(path)],
             stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -105,8 +106,8 @@ class McapLog:
     def append(self, t: float, values: Mapping[str, Any], frame: Frame | None = None,
                poses: Mapping[str, FloatArray] | None = None) -> None:
         """One tick: its signals, the frame if it is new, the plant's poses."""
-        flat = [np.ravel(np.asarray(values.get(name, np.full(shape, np.nan)), dtype="<f8"))
-                for name, shape in self._layout]
+        flat = [np.ravel(np.asarray(values.get(name, missing), dtype="<f8"))
+                for name, missing in self._layout]
         self._send(b"S", t, np.concatenate(flat).tobytes() if flat else b"")
         if frame is not None and frame.sequence != self._sequence:
             self._sequence = frame.sequence

@@ -82,6 +82,15 @@ class JointLimits:
         if np.any(self.upper < self.lower):
             raise ValueError(f"joint limits: upper {self.upper} below lower {self.lower}")
 
+    def bound(self, mode: CommandMode) -> FloatArray:
+        """The largest magnitude a ``VELOCITY`` or ``ACCELERATION`` command may ask for."""
+        if mode is CommandMode.VELOCITY:
+            return self.max_velocity
+        if mode is CommandMode.ACCELERATION:
+            assert self.max_acceleration is not None  # (filled in by __post_init__)
+            return self.max_acceleration
+        raise ValueError(f"{mode.value} commands are bounded by the range (contains)")
+
     def contains(self, q: FloatArray) -> NDArray[np.bool_]:
         """Return which entries of ``q`` (shape (n_joints,)) lie inside the range."""
         return (q >= self.lower) & (q <= self.upper)

@@ -126,9 +126,7 @@ class ActionLayout:
                 low += list(limits.lower)
                 high += list(limits.upper)
             else:
-                bound = limits.max_velocity if mode is CommandMode.VELOCITY \
-                    else limits.max_acceleration
-                assert bound is not None
+                bound = limits.bound(mode)
                 low += list(-bound)
                 high += list(bound)
         if rig.has_gripper:

@@ -9,7 +9,7 @@ import numpy as np
 from handeye_hal.arrays import FloatArray
 from handeye_hal.devices import PressureValve, Robot
 from handeye_hal.types import JointLimits, JointState, PressureState, ValveState, ValveStatus
-from handeye_plants.softarm.valves import quantise
+from handeye_plants.valve_grid import quantise
 
 if TYPE_CHECKING:
     from handeye_plants.softarm.plant import SoftArmPlant

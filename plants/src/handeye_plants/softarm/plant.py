@@ -24,7 +24,8 @@ from handeye_plants.softarm.parameters import (
     gripper_position,
 )
 from handeye_plants.softarm.rubber import RubberEffects, RubberState
-from handeye_plants.softarm.valves import ValveSegment, quantise
+from handeye_plants.softarm.valves import ValveSegment
+from handeye_plants.valve_grid import quantise
 
 __all__ = ["SoftArmPlant"]
 

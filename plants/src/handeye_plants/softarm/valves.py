@@ -15,13 +15,7 @@ import numpy as np
 
 from handeye_hal.arrays import FloatArray
 
-__all__ = ["ValveSegment", "quantise"]
-
-
-def quantise(pressures: FloatArray, supply: float, bits: int) -> FloatArray:
-    """Round set-points [Pa] to the valve's ``bits``-bit grid over [0, supply]."""
-    counts = 2**bits - 1
-    return np.round(np.asarray(pressures, dtype=float) / supply * counts) * (supply / counts)
+__all__ = ["ValveSegment"]
 
 
 @dataclass(frozen=True)

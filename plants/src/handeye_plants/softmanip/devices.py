@@ -14,20 +14,15 @@ from handeye_hal.arrays import FloatArray
 from handeye_hal.devices import Camera, PressureValve
 from handeye_hal.types import CameraIntrinsics, Frame, PressureState, ValveState, ValveStatus
 from handeye_plants.softmanip.camera import SIZE, intrinsics_matrix
+from handeye_plants.valve_grid import quantise
 
 if TYPE_CHECKING:
     from handeye_plants.softmanip.plant import SoftManipulatorPlant
 
-__all__ = ["ChamberValves", "TipCameraDevice", "quantise"]
+__all__ = ["ChamberValves", "TipCameraDevice"]
 
 FRAME_PERIOD = 0.05
 """20 Hz (seed 003, section II-B)."""
-
-
-def quantise(pressures: FloatArray, high: float, bits: int) -> FloatArray:
-    """Round [Pa] to the ``bits``-bit grid over [0, high]."""
-    counts = 2**bits - 1
-    return np.round(np.asarray(pressures, dtype=float) / high * counts) * (high / counts)
 
 
 class ChamberValves(PressureValve):

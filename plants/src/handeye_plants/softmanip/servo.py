@@ -284,6 +284,9 @@ class InfinityTask(_ImageServoTask):
         self.windows = {k: (float(v[0]), float(v[1])) for k, v in (windows or {}).items()}
         phi = np.linspace(0.0, 2 * math.pi, 4001)
         self.path = np.c_[width * np.sin(phi), height * np.sin(phi) * np.cos(phi)]
+        # the polyline's pieces, for distance_to_path (judged every tick)
+        self._start, self._piece = self.path[:-1], np.diff(self.path, axis=0)
+        self._piece_sq = np.einsum("ij,ij->i", self._piece, self._piece)
 
     def desired(self, t: float) -> FloatArray:
         phi = 2 * math.pi * t / self.period
@@ -292,10 +295,8 @@ class InfinityTask(_ImageServoTask):
 
     def distance_to_path(self, point: FloatArray) -> float:
         """Shortest distance from ``point`` to the path (a polyline of 4000 pieces) [px]."""
-        a, b = self.path[:-1], self.path[1:]
-        ab = b - a
-        s = np.clip(np.einsum("ij,ij->i", point - a, ab) / np.einsum("ij,ij->i", ab, ab),
-                    0.0, 1.0)
+        a, ab = self._start, self._piece
+        s = np.clip(np.einsum("ij,ij->i", point - a, ab) / self._piece_sq, 0.0, 1.0)
         return float(np.min(np.hypot(*(a + s[:, None] * ab - point).T)))
 
     def reference(self, t: float) -> Reference:

@@ -7,11 +7,11 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
 from handeye_hal.arrays import FloatArray
+from handeye_hal.plotting import save_figure
 
 __all__ = ["contact_sheet", "hull_area"]
 
@@ -45,8 +45,5 @@ def contact_sheet(path: Path, views: Sequence[tuple[float, np.ndarray]],
         for x, y in (marks[k] if marks else ()):
             ax.add_patch(Circle((x + image.shape[1] / 2, y + image.shape[0] / 2), 10,
                                 fill=False, color="lime", linewidth=1.5))
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig).print_png(str(path))
-    return path
+    return save_figure(fig, path)
 
