@@ -6,6 +6,7 @@ A frame is a 4-byte little-endian payload length, one byte of kind and the paylo
 ``W``  weights: float64 array, from the controller the initial weights; from the learner
        ``[training error, weights...]`` after each round
 ``S``  a sample: float64 array ``[quality, x..., y...]``
+``F``  forget: drop every stored sample (the plant changed; no payload)
 ``Q``  stop
 
 Arrays are raw little-endian float64 (``numpy.frombuffer``); JSON is parsed with
@@ -22,8 +23,8 @@ import numpy as np
 
 from handeye_hal.arrays import FloatArray
 
-__all__ = ["MAX_FRAME", "FrameError", "read_frame", "write_array", "write_json",
-           "write_stop"]
+__all__ = ["MAX_FRAME", "FrameError", "read_frame", "write_array", "write_forget",
+           "write_json", "write_stop"]
 
 MAX_FRAME = 64 * 1024 * 1024
 """Largest payload accepted [bytes]."""
@@ -51,6 +52,10 @@ def write_stop(stream: IO[bytes]) -> None:
     _write(stream, b"Q", b"")
 
 
+def write_forget(stream: IO[bytes]) -> None:
+    _write(stream, b"F", b"")
+
+
 def _read_exactly(stream: IO[bytes], n: int) -> bytes | None:
     chunks, left = [], n
     while left:
@@ -69,15 +74,15 @@ def read_frame(stream: IO[bytes]) -> tuple[str, Any] | None:
         return None
     length, kind_byte = _HEADER.unpack(header)
     kind = chr(kind_byte)
-    if kind not in "CWSQ":
+    if kind not in "CWSQF":
         raise FrameError(f"unknown frame kind {kind_byte!r}")
-    if length > MAX_FRAME or (kind in "WS" and length % 8):
+    if length > MAX_FRAME or (kind in "WS" and length % 8) or (kind in "QF" and length):
         raise FrameError(f"frame {kind!r} of {length} bytes")
     payload = _read_exactly(stream, length) if length else b""
     if payload is None:
         raise FrameError(f"frame {kind!r} cut short")
     if kind == "C":
         return kind, json.loads(payload.decode("utf-8"))
-    if kind == "Q":
+    if kind in "QF":
         return kind, None
     return kind, np.frombuffer(payload, dtype="<f8").astype(float)

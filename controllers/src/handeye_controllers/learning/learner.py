@@ -22,6 +22,7 @@ Several learners (e.g. over bins of different granularity) can feed one controll
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import threading
@@ -58,11 +59,14 @@ class Learner:
     weight_decay : float
         Penalty ``weight_decay·N·|w|²`` added to the summed error over N samples; it keeps
         the network from exploiting near-collinear inputs (such as θ', θ'[i+1] and θ'').
+    refill : int
+        After :meth:`forget`, keep the weights until this many new samples are stored: a
+        round on a handful of samples would fit them and nothing else.
     """
 
     def __init__(self, network: Network, memory: SampleMemory, weights: FloatArray, *,
                  method: str = "cg", evaluations_per_round: int = 20,
-                 min_samples: int = 5, weight_decay: float = 0.0) -> None:
+                 min_samples: int = 5, weight_decay: float = 0.0, refill: int = 50) -> None:
         if weights.shape != (network.n_weights,):
             raise ValueError(f"weights: expected ({network.n_weights},), got {weights.shape}")
         self.network = network
@@ -71,6 +75,8 @@ class Learner:
         self.evaluations_per_round = evaluations_per_round
         self.min_samples = min_samples
         self.weight_decay = weight_decay
+        self.refill = refill
+        self._fewest = min_samples  # samples a round needs
         self._published = weights.copy()
         self.rounds = 0
         self.last_error = np.inf
@@ -78,6 +84,12 @@ class Learner:
     def add(self, x: FloatArray, y: FloatArray, quality: float = 0.0) -> bool:
         """Offer a sample to the memory."""
         return self.memory.add(x, y, quality)
+
+    def forget(self) -> None:
+        """Drop every stored sample (the plant changed); the weights stay, and learn from
+        the new samples once there are ``refill`` of them."""
+        self.memory.clear()
+        self._fewest = max(self.min_samples, self.refill)
 
     def weights(self) -> FloatArray:
         """The newest published weights (never blocks on training)."""
@@ -94,7 +106,7 @@ class Learner:
     def train_round(self) -> bool:
         """One round of training on the memory's content; False when there is too little."""
         x, y = self.memory.arrays()
-        if len(x) < self.min_samples:
+        if len(x) < self._fewest:
             return False
         network = self.network
         decay = self.weight_decay * len(x)
@@ -250,6 +262,15 @@ class ProcessLearner(Learner):
                             self._stderr_tail())
                 stdin.close()
         return stored
+
+    def forget(self) -> None:
+        from handeye_controllers.learning.frames import write_forget
+
+        super().forget()
+        stdin = self._process.stdin
+        if stdin is not None and not stdin.closed:
+            with contextlib.suppress(BrokenPipeError, OSError), self._lock:
+                write_forget(stdin)
 
     def _stderr_tail(self) -> str:
         if self._process.stderr is None:

@@ -42,6 +42,9 @@ def _receive(stream: IO[bytes], learner: Learner, stop: threading.Event,
     try:
         while (frame := read_frame(stream)) is not None and frame[0] != "Q":
             kind, data = frame
+            if kind == "F":
+                learner.forget()
+                continue
             if kind != "S" or data.size != 1 + n_in + n_out:
                 raise ValueError(f"expected a sample of {1 + n_in + n_out} values, got "
                                  f"{kind!r} of {getattr(data, 'size', '?')}")

@@ -34,6 +34,10 @@ class SampleMemory:
         """All stored samples: inputs (N, n_inputs) and targets (N, n_outputs)."""
         raise NotImplementedError
 
+    def clear(self) -> None:
+        """Drop every stored sample."""
+        raise NotImplementedError
+
     def __len__(self) -> int:
         raise NotImplementedError
 
@@ -88,6 +92,11 @@ class FifoMemory(SampleMemory):
         if not samples:
             return np.zeros((0, self.n_inputs)), np.zeros((0, self.n_outputs))
         return np.array([s[0] for s in samples]), np.array([s[1] for s in samples])
+
+    def clear(self) -> None:
+        with self._lock:
+            self._samples.clear()
+            self.version += 1
 
     def __len__(self) -> int:
         return len(self._samples)
@@ -191,6 +200,11 @@ class HypercubeBins(SampleMemory):
             return np.zeros((0, self.n_inputs)), np.zeros((0, self.n_outputs)), np.zeros(0)
         return (np.array([s[0] for s in samples]), np.array([s[1] for s in samples]),
                 np.array([s[2] for s in samples]))
+
+    def clear(self) -> None:
+        with self._lock:
+            self._cells.clear()
+            self.version += 1
 
     def __len__(self) -> int:
         return len(self._cells)
