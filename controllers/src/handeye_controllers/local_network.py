@@ -1,15 +1,15 @@
 """The local-network pressure controller of thesis section 6.3.
 
-Per joint, a network ``(p1, θ, θ', θ'', θd, θd', θd'') → p1`` with 15 hidden units learns
-the inverse dynamics of the joint from what the arm actually did: after each tick the
-sample ``(p1[i], θ[i], θ'[i], θ''[i], θ[i+1], θ'[i+1], θ''[i+1]) → p1[i+1]`` says which
-command took the joint from state i to state i+1. To act, the network is asked for the
-command that takes the current state to the *wanted* next state. The total pressure
-p1 + p2 is held constant, so p2 follows from p1. Derivatives come from the
+Per joint, a network ``(p1, θ, θ', θ'', θd, θd', θd'') → p1`` (15 hidden units in the
+thesis, 25 here) learns the inverse dynamics of the joint from what the arm actually did:
+after each tick the sample ``(p1[i], θ[i], θ'[i], θ''[i], θ[i+1], θ'[i+1], θ''[i+1]) →
+p1[i+1]`` says which pressure took the joint from state i to state i+1. To act, the
+network is asked for the pressure that takes the current state to the *wanted* next
+state. The total pressure p1 + p2 is held constant, so p2 follows from p1. Derivatives come from the
 orthonormal-polynomial fit of appendix B.5. Learning starts at the first tick; nothing is
 trained offline.
 
-Three choices make this work on the simulated arm, each measured (docs/controllers.md):
+The choices that make this work on the simulated arm, each measured (docs/controllers.md):
 
 - A learning sample is assembled ``sample_half_window`` ticks late, from derivative fits
   *centred* on ticks i and i+1. An end-point fit at i+1 cannot yet see what the command
@@ -19,6 +19,15 @@ Three choices make this work on the simulated arm, each measured (docs/controlle
   penalty the network exploits that and its output swings with tiny input changes.
 - The wanted next state is the trajectory's when the joint is on it; off it, a state the
   joint can reach, heading back with ``tracking_rate``.
+- The network learns the *measured* pressure p1[i+1] the joint saw (``target =
+  "pressure"``), not the set-point sent at i: behind a lagging valve the set-point is
+  barely visible in the next state, so set-point samples contradict one another (training
+  error 8× higher). The set-point that reaches the wanted pressure comes from the valve's
+  lag α, learned from the pressure sensor (:class:`~.learning.valve_lag.ValveLag`). With
+  consistent samples the tracking can be twice as stiff.
+- A jump of the prediction error of new samples means the plant changed (a payload):
+  ``change_detection`` then drops the old samples, which would contradict the new ones
+  in the bins for ever (:class:`~.learning.change.ChangeDetector`).
 
 Inputs and output are scaled to about [−1, 1]: pressures by the total pressure, angles by
 the joint range, velocities and accelerations by ``velocity_scale`` and
@@ -29,17 +38,20 @@ uses the one that fits the newest samples best).
 
 from __future__ import annotations
 
+import logging
 from collections import deque
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
+from handeye_controllers.learning.change import ChangeDetector
 from handeye_controllers.learning.derivatives import PolynomialDerivatives, fit_derivatives
 from handeye_controllers.learning.learner import LEARNERS, Learner, best_learner
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.storage import expect, load_arrays, save_arrays
+from handeye_controllers.learning.valve_lag import ValveLag
 from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
@@ -49,6 +61,8 @@ from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Pascals, RadiansPerSecond, RadiansPerSecond2, Seconds
 
 __all__ = ["LocalNetworkController"]
+
+log = logging.getLogger(__name__)
 
 N_INPUTS = 7
 
@@ -63,6 +77,9 @@ class _Joint:
         # (t, θ, scaled p1, scaled command) of the last 2h+1 ticks, for centred estimates
         self.history: deque[list[float]] = deque(maxlen=2 * half_window + 1)
         self.previous_centre: FloatArray | None = None  # scaled state at the centre, one tick ago
+        self.valve = ValveLag()
+        self.change = ChangeDetector()
+        self.driver = 0  # index of the learner that drove the last tick
 
 
 class LocalNetworkController(Controller, LearnedState):
@@ -112,6 +129,12 @@ class LocalNetworkController(Controller, LearnedState):
     tracking_rate : float
         How fast the wanted next state returns to the trajectory when the joint is off it
         [1/s] (critically damped: θ''w = θ''d + 2λ(θ'd − θ') + λ²(θd − θ)).
+    target : "pressure" or "command"
+        What a sample's output is: the pressure measured at i+1 (then inverted through the
+        learned valve lag) or, as in the thesis, the set-point sent at i.
+    change_detection : bool
+        Drop every stored sample when the prediction error of new ones jumps (after
+        ``exploration_time``); the weights stay and relearn from the new samples.
     """
 
     requires = frozenset({"robot", "valves"})
@@ -120,7 +143,7 @@ class LocalNetworkController(Controller, LearnedState):
         self,
         rig: RigDescription,
         *,
-        hidden: int = 15,
+        hidden: int = 25,
         total_pressure: Pascals = 4.4e5,
         method: str = "cg",
         learning: Literal["inline", "thread", "process", "frozen"] = "inline",
@@ -132,10 +155,12 @@ class LocalNetworkController(Controller, LearnedState):
         acceleration_scale: RadiansPerSecond2 = 5.0,
         derivative_window: int = 9,
         sample_half_window: int = 3,
-        weight_decay: float = 1e-4,
+        weight_decay: float = 3e-5,
         exploration: float = 0.1,
         exploration_time: Seconds = 60.0,
-        tracking_rate: float = 4.0,
+        tracking_rate: float = 8.0,
+        target: Literal["pressure", "command"] = "pressure",
+        change_detection: bool = True,
     ) -> None:
         super().__init__(rig)
         self.pairs = PressurePairs.for_rig(rig, total_pressure)
@@ -176,6 +201,10 @@ class LocalNetworkController(Controller, LearnedState):
         self.exploration = exploration
         self.exploration_time = exploration_time
         self.tracking_rate = tracking_rate
+        if target not in ("pressure", "command"):
+            raise ConfigError(f"expected 'pressure' or 'command', got {target!r}", path="target")
+        self.target = target
+        self.change_detection = change_detection
         assert rig.joint_limits is not None
         self._range = np.maximum(np.abs(rig.joint_limits.lower), np.abs(rig.joint_limits.upper))
         self._joints: list[_Joint] = []
@@ -201,7 +230,8 @@ class LocalNetworkController(Controller, LearnedState):
             joint.history.clear()
             joint.previous_centre = None
         self._diagnostics = {"samples": 0.0, "train_error": float("nan"),
-                             "rate_estimate": 0.0, "learner": 0.0}
+                             "rate_estimate": 0.0, "learner": 0.0, "valve_lag": float("nan"),
+                             "changes": 0.0}
 
     def _new_joint(self, rng: np.random.Generator) -> _Joint:
         weights = self.network.initial_weights(rng, scale=0.5)
@@ -230,7 +260,10 @@ class LocalNetworkController(Controller, LearnedState):
             theta_measured = float(observation.joints.q[j])
             p1_measured = float(observation.pressures.p[2 * j])
             joint.history.append([t, theta_measured, 2 * p1_measured / self.total - 1, 0.0])
-            self._learn(j, joint)
+            if len(joint.history) >= 2:  # what the last set-point did to the pressure
+                joint.valve.update(joint.history[-2][2], joint.history[-2][3],
+                                   joint.history[-1][2])
+            self._learn(j, joint, t)
             estimate = joint.derivatives.update(t, theta_measured)
             theta, rate = estimate.value, estimate.rate
             state = self._state(j, p1_measured, theta, rate, estimate.acceleration)
@@ -241,8 +274,11 @@ class LocalNetworkController(Controller, LearnedState):
                                  rate + acc * dt, acc)[1:]
             learner = best_learner(joint.learners, *joint.recent.arrays()) \
                 if len(joint.learners) > 1 else joint.learners[0]
+            joint.driver = joint.learners.index(learner)
             scaled = float(self.network.forward(learner.weights(),
                                                 np.concatenate([state, wanted])[None, :])[0, 0])
+            if self.target == "pressure":  # the network gave the pressure to reach
+                scaled = joint.valve.setpoint(float(state[0]), scaled)
             scaled += self._exploration_noise(t)
             p1 = self._pressure(scaled)
             joint.history[-1][3] = 2 * p1 / self.total - 1
@@ -252,11 +288,13 @@ class LocalNetworkController(Controller, LearnedState):
                     "samples": float(len(learner.memory)),
                     "train_error": float(learner.last_error),
                     "rate_estimate": rate,
-                    "learner": float(joint.learners.index(learner)),
+                    "learner": float(joint.driver),
+                    "valve_lag": joint.valve.alpha,
+                    "changes": float(joint.change.changes),
                 }
         return Command(pressures=p)
 
-    def _learn(self, j: int, joint: _Joint) -> None:
+    def _learn(self, j: int, joint: _Joint, t: float) -> None:
         """Add the sample that the centred fit of the middle of the history completes."""
         history = joint.history
         if len(history) < history.maxlen:  # type: ignore[operator]
@@ -270,11 +308,33 @@ class LocalNetworkController(Controller, LearnedState):
                            fit.acceleration / self.acceleration_scale])
         if joint.previous_centre is not None:
             x = np.concatenate([joint.previous_centre, centre[1:]])
-            y = np.array([history[h - 1][3]])  # the command that led from there to here
+            # the pressure reached at the centre (or the set-point that led there)
+            y = np.array([history[h][2] if self.target == "pressure" else history[h - 1][3]])
+            if self.change_detection and self._changed(j, joint, t, x, y):
+                for learner in joint.learners:
+                    learner.forget()
+                joint.recent.clear()
             for learner in joint.learners:
                 learner.add(x, y)
             joint.recent.add(x, y)
         joint.previous_centre = centre
+
+    def _changed(self, j: int, joint: _Joint, t: float, x: FloatArray, y: FloatArray) -> bool:
+        """Whether the new sample tells of a changed plant (before it is learned)."""
+        if self._exploring(t):  # exploration's scatter is no change
+            return False
+        weights = joint.learners[joint.driver].published  # weights() would train (inline)
+        predicted = self.network.forward(weights, x[None, :])[0]
+        if not joint.change.update(float(np.sum((y - predicted) ** 2))):
+            return False
+        log.info("joint %s: the plant changed at t = %.2f s (prediction error above %g× its "
+                 "running level); the samples of before are dropped",
+                 self.rig.joint_names[j], t, joint.change.ratio)
+        return True
+
+    def _exploring(self, t: float) -> bool:
+        return bool(self.exploration) and self._t0 is not None \
+            and t - self._t0 < self.exploration_time
 
     def _exploration_noise(self, t: float) -> float:
         if not self.exploration or self._t0 is None:
@@ -288,7 +348,10 @@ class LocalNetworkController(Controller, LearnedState):
                 Signal("train_error", "1", "mean squared training error of that learner "
                        "(scaled output)"),
                 Signal("rate_estimate", "rad/s", "estimated velocity of joint 1"),
-                Signal("learner", "1", "index of the learner driving joint 1"))
+                Signal("learner", "1", "index of the learner driving joint 1"),
+                Signal("valve_lag", "1", "learned α of p[i+1] − u = α·(p[i] − u), joint 1's "
+                       "agonist valve"),
+                Signal("changes", "1", "plant changes detected on joint 1 so far"))
 
     def diagnostics(self) -> dict[str, float]:
         return dict(self._diagnostics)
@@ -302,6 +365,7 @@ class LocalNetworkController(Controller, LearnedState):
     def save_learned(self, directory: Path) -> None:
         arrays: dict[str, FloatArray] = {}
         for j, joint in enumerate(self._joints):
+            arrays[f"j{j}.valve"] = np.array(joint.valve.sums)
             for k, learner in enumerate(joint.learners):
                 x, y = learner.memory.arrays()
                 arrays[f"j{j}.l{k}.weights"] = learner.published
@@ -310,24 +374,35 @@ class LocalNetworkController(Controller, LearnedState):
             "controller": "local-network", "joints": list(self.rig.joint_names),
             "hidden": self.hidden, "granularity": list(self.granularity),
             "total_pressure": self.total, "velocity_scale": self.velocity_scale,
-            "acceleration_scale": self.acceleration_scale}, arrays)
+            "acceleration_scale": self.acceleration_scale, "target": self.target}, arrays)
 
     def load_learned(self, directory: Path) -> None:
         description, arrays = load_arrays(Path(directory))
         mine = {"controller": "local-network", "joints": list(self.rig.joint_names),
-                "hidden": self.hidden, "granularity": list(self.granularity)}
+                "hidden": self.hidden, "granularity": list(self.granularity),
+                "target": self.target}
         for key, value in mine.items():
-            if description.get(key) != value:
+            # states saved before the pressure target existed learned set-points
+            if description.get(key, "command" if key == "target" else None) != value:
                 raise ConfigError(f"learned state in {directory} has {key} = "
                                   f"{description.get(key)!r}, this controller {value!r}")
         where = f"learned state in {str(directory)!r}"
         checked = []
+        valves = [expect(arrays, f"j{j}.valve", (2,), where) if f"j{j}.valve" in arrays
+                  else None for j in range(len(self._joints))]  # absent in older states
+        for j, sums in enumerate(valves):
+            if sums is not None and not (np.all(np.isfinite(sums)) and sums[1] >= 0):
+                raise ConfigError(f"{where}: j{j}.valve must be two finite sums with "
+                                  f"Σx² >= 0, got {sums.tolist()}")
         for j, joint in enumerate(self._joints):  # all checked before anything changes
             for k, learner in enumerate(joint.learners):
                 x = expect(arrays, f"j{j}.l{k}.x", (None, N_INPUTS), where)
                 checked.append((learner, expect(arrays, f"j{j}.l{k}.weights",
                                                 (self.network.n_weights,), where),
                                 x, expect(arrays, f"j{j}.l{k}.y", (len(x), 1), where)))
+        for joint, sums in zip(self._joints, valves, strict=True):
+            if sums is not None:
+                joint.valve.restore(*sums)
         for learner, weights, xs, ys in checked:
             learner.set_weights(weights)
             for x, y in zip(xs, ys, strict=True):
