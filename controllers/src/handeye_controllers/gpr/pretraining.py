@@ -9,11 +9,11 @@ whose start had no chamber at zero (eq. 15).
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from handeye_controllers.learning.storage import read_npz
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
 
@@ -36,9 +36,9 @@ def load_pretraining(path: str | Path, *, non_redundant: bool = True
                           "runs/explore` and give runs/explore/data/explore.npz",
                           path="pretrain")
     try:
-        with np.load(path, allow_pickle=False) as data:
-            a, da, dz = (np.asarray(data[k], dtype=float) for k in ("a", "da", "dz"))
-    except (OSError, ValueError, KeyError, zipfile.BadZipFile) as exc:
+        data = read_npz(path, f"pre-training set {str(path)!r}")
+        a, da, dz = (data[k] for k in ("a", "da", "dz"))
+    except (ConfigError, KeyError) as exc:
         raise ConfigError(f"{str(path)!r} is not an exploration set (arrays a, da, dz of "
                           f"numbers, as soft-explore writes): {exc}", path="pretrain") from exc
     if a.ndim != 2 or a.shape != da.shape or dz.shape != (len(a), 2):

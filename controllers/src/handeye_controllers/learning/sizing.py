@@ -25,7 +25,7 @@ from handeye_controllers.learning.amef import (
     minimal_resources,
     size_grid,
 )
-from handeye_controllers.learning.storage import load_arrays
+from handeye_controllers.learning.storage import load_arrays, read_npz
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
 from handeye_hal.plotting import save_figure
@@ -45,11 +45,7 @@ def load_samples(path: Path, learner: int = 0) -> tuple[FloatArray, FloatArray]:
         keys = (f"l{learner}.x", f"l{learner}.y")
         where = f"learned state {str(path)!r}"
     elif path.suffix == ".npz" and path.is_file():
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                arrays = {k: np.asarray(archive[k], dtype=float) for k in archive.files}
-        except (OSError, ValueError) as exc:
-            raise ConfigError(f"{str(path)!r} is not a readable .npz archive: {exc}") from exc
+        arrays = read_npz(path, f"samples {str(path)!r}")
         keys, where = ("x", "y"), f"{str(path)!r}"
     else:
         raise ConfigError(f"samples {str(path)!r}: expected a learned-state directory "

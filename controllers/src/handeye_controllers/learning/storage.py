@@ -20,7 +20,7 @@ import numpy as np
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
 
-__all__ = ["MAX_BYTES", "expect", "load_arrays", "save_arrays"]
+__all__ = ["MAX_BYTES", "expect", "load_arrays", "read_npz", "save_arrays"]
 
 FORMAT = "handeye-learned-state/1"
 MAX_BYTES = 512 * 1024 * 1024
@@ -49,25 +49,32 @@ def load_arrays(directory: Path) -> tuple[dict[str, Any], dict[str, FloatArray]]
     found = description.get("format") if isinstance(description, dict) else None
     if not isinstance(description, dict) or found != FORMAT:
         raise ConfigError(f"{where}: state.json is not a {FORMAT} file (format: {found!r})")
-    path = directory / "state.npz"
+    return description, read_npz(directory / "state.npz", f"{where}: state.npz")
+
+
+def read_npz(path: Path, where: str) -> dict[str, FloatArray]:
+    """The arrays of an ``.npz`` file as float arrays, read without pickle.
+
+    Raises :class:`ConfigError` naming ``where`` when the file is unreadable, is no
+    ``.npz``, expands to more than :data:`MAX_BYTES`, or holds anything but numbers.
+    """
     try:
         with zipfile.ZipFile(path) as archive:
-            members = archive.infolist()
-        expanded = sum(m.file_size for m in members)
+            expanded = sum(m.file_size for m in archive.infolist())
         if expanded > MAX_BYTES:
-            raise ConfigError(f"{where}: state.npz expands to {expanded / 1e6:.0f} MB, more "
-                              f"than the {MAX_BYTES / 1e6:.0f} MB a learned state may have")
+            raise ConfigError(f"{where} expands to {expanded / 1e6:.0f} MB, more than the "
+                              f"{MAX_BYTES / 1e6:.0f} MB an archive may have")
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}
     except ConfigError:
         raise
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
-        raise ConfigError(f"{where}: state.npz is not a readable .npz archive: "
+        raise ConfigError(f"{where} is not a readable .npz archive: "
                           f"{type(exc).__name__}: {exc}") from exc
     for key, array in arrays.items():
         if array.dtype.kind not in "fiu":
             raise ConfigError(f"{where}: array {key!r} holds {array.dtype}, expected numbers")
-    return description, {k: a.astype(float) for k, a in arrays.items()}
+    return {k: a.astype(float) for k, a in arrays.items()}
 
 
 def expect(arrays: Mapping[str, FloatArray], key: str, shape: tuple[int | None, ...],
