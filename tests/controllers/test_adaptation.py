@@ -2,13 +2,14 @@
 
 import io
 import math
+import time
 
 import numpy as np
 import pytest
 
 from handeye_controllers.learning.change import ChangeDetector
 from handeye_controllers.learning.frames import FrameError, read_frame, write_forget
-from handeye_controllers.learning.learner import InlineLearner
+from handeye_controllers.learning.learner import InlineLearner, ProcessLearner
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.valve_lag import ValveLag
@@ -17,6 +18,15 @@ from handeye_hal.runner import run_scenario
 from handeye_hal.scenario import load_scenario
 
 from ..conftest import SCENARIOS
+
+
+def _wait(condition, timeout=20.0):
+    start = time.monotonic()
+    while not condition():
+        if time.monotonic() - start > timeout:
+            return False
+        time.sleep(0.01)
+    return True
 
 
 def test_valve_lag_learns_alpha_of_a_first_order_valve_and_inverts_it():
@@ -60,6 +70,8 @@ def test_change_detector_waits_for_the_learner_to_settle():
     detector = ChangeDetector(settle=100)
     errors = np.r_[np.full(50, 1.0), np.full(40, 100.0)]  # a jump inside the settling time
     assert not any(detector.update(float(e)) for e in errors)
+    settled = ChangeDetector(settle=100)  # the same jump after a long quiet spell is reported
+    assert any(settled.update(float(e)) for e in np.r_[np.full(2000, 1.0), np.full(40, 100.0)])
     with pytest.raises(ValueError):
         ChangeDetector(fast=10, slow=10)
 
@@ -80,6 +92,40 @@ def test_a_learner_that_forgets_keeps_its_weights_until_it_has_new_samples(memor
         assert np.array_equal(learner.weights(), trained)
     learner.add(np.array([0.1]), np.array([2.0]))  # the tenth, in a bin of its own
     assert not np.array_equal(learner.weights(), trained)
+
+
+def test_a_memory_that_never_refills_does_not_stop_learning():
+    network = Network(1, 4, 1)
+    memory = HypercubeBins([-1], [1], 4, 1, replace="newer")  # never more than 4 samples
+    learner = InlineLearner(network, memory, network.initial_weights(np.random.default_rng(0)),
+                            refill=10, min_samples=2)
+    learner.forget()
+    trained = learner.weights().copy()
+    for k in range(99):  # under ten times `refill` offered: still waiting
+        learner.add(np.array([np.sin(k)]), np.array([1.0]))
+        assert np.array_equal(learner.weights(), trained)
+    learner.add(np.array([0.3]), np.array([1.0]))
+    assert not np.array_equal(learner.weights(), trained)
+
+
+def test_the_learner_process_forgets_on_a_forget_frame():
+    network = Network(1, 4, 1)
+    learner = ProcessLearner(network, FifoMemory(1, 1, 100),
+                             network.initial_weights(np.random.default_rng(0)), refill=1000)
+    try:
+        for x in np.linspace(-1, 1, 20):
+            learner.add(np.array([x]), np.array([np.sin(x)]))
+        assert _wait(lambda: learner.rounds > 0)
+        learner.forget()
+        assert len(learner.memory) == 0  # the mirror here
+        time.sleep(0.3)  # rounds under way end; then none until 1000 new samples
+        rounds = learner.rounds
+        learner.add(np.array([0.5]), np.array([1.0]))
+        time.sleep(0.5)
+        assert learner.rounds == rounds  # the process's memory was emptied too
+    finally:
+        learner.close()
+    assert learner._process.returncode == 0
 
 
 def test_forget_frames_carry_nothing():

@@ -16,15 +16,16 @@ READERS = [lambda p: load_samples(p), lambda p: load_pretraining(p),
 def test_a_corrupt_archive_is_a_clear_error(tmp_path, read):
     path = tmp_path / "broken.npz"
     path.write_bytes(b"PK\x03\x04 this is not a zip archive")
-    with pytest.raises(ConfigError, match="not"):
+    with pytest.raises(ConfigError, match=r"not a readable \.npz"):
         read(path)
 
 
 @pytest.mark.parametrize("read", READERS)
 def test_objects_are_refused_not_unpickled(tmp_path, read):
     path = tmp_path / "objects.npz"
-    np.savez(path, x=np.array([{"a": 1}], dtype=object), y=np.zeros(1))
-    with pytest.raises(ConfigError):
+    objects = np.array([{"a": 1}], dtype=object)
+    np.savez(path, x=objects, y=np.zeros(1), a=objects, da=np.zeros(1), dz=np.zeros(1))
+    with pytest.raises(ConfigError, match=r"readable|numbers"):
         read(path)
 
 

@@ -310,7 +310,8 @@ class LocalNetworkController(Controller, LearnedState):
             x = np.concatenate([joint.previous_centre, centre[1:]])
             # the pressure reached at the centre (or the set-point that led there)
             y = np.array([history[h][2] if self.target == "pressure" else history[h - 1][3]])
-            if self.change_detection and self._changed(j, joint, t, x, y):
+            if self.change_detection and self.learning != "frozen" \
+                    and self._changed(j, joint, t, x, y):  # frozen weights cannot relearn
                 for learner in joint.learners:
                     learner.forget()
                 joint.recent.clear()
@@ -383,9 +384,12 @@ class LocalNetworkController(Controller, LearnedState):
                 "target": self.target}
         for key, value in mine.items():
             # states saved before the pressure target existed learned set-points
-            if description.get(key, "command" if key == "target" else None) != value:
-                raise ConfigError(f"learned state in {directory} has {key} = "
-                                  f"{description.get(key)!r}, this controller {value!r}")
+            saved = description.get(key, "command" if key == "target" else None)
+            if saved != value:
+                hint = (f"; load it with `controller.target = \"{saved}\"`"
+                        if key == "target" else "")
+                raise ConfigError(f"learned state in {directory} has {key} = {saved!r}, "
+                                  f"this controller {value!r}{hint}")
         where = f"learned state in {str(directory)!r}"
         checked = []
         valves = [expect(arrays, f"j{j}.valve", (2,), where) if f"j{j}.valve" in arrays

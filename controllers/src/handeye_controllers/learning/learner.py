@@ -60,8 +60,9 @@ class Learner:
         Penalty ``weight_decay·N·|w|²`` added to the summed error over N samples; it keeps
         the network from exploiting near-collinear inputs (such as θ', θ'[i+1] and θ'').
     refill : int
-        After :meth:`forget`, keep the weights until this many new samples are stored: a
-        round on a handful of samples would fit them and nothing else.
+        After :meth:`forget`, keep the weights until the memory holds this many samples
+        again (or ten times as many have been offered, for a memory that never holds so
+        many): a round on a handful of samples would fit them and nothing else.
     """
 
     def __init__(self, network: Network, memory: SampleMemory, weights: FloatArray, *,
@@ -76,20 +77,23 @@ class Learner:
         self.min_samples = min_samples
         self.weight_decay = weight_decay
         self.refill = refill
-        self._fewest = min_samples  # samples a round needs
+        self._refilling: int | None = None  # samples offered since forget(), while waiting
         self._published = weights.copy()
         self.rounds = 0
         self.last_error = np.inf
 
     def add(self, x: FloatArray, y: FloatArray, quality: float = 0.0) -> bool:
         """Offer a sample to the memory."""
+        if self._refilling is not None:
+            self._refilling += 1
         return self.memory.add(x, y, quality)
 
     def forget(self) -> None:
         """Drop every stored sample (the plant changed); the weights stay, and learn from
-        the new samples once there are ``refill`` of them."""
+        the new samples once there are ``refill`` of them. A round already under way
+        (thread or process) still publishes what it found on the old samples."""
         self.memory.clear()
-        self._fewest = max(self.min_samples, self.refill)
+        self._refilling = 0
 
     def weights(self) -> FloatArray:
         """The newest published weights (never blocks on training)."""
@@ -106,7 +110,11 @@ class Learner:
     def train_round(self) -> bool:
         """One round of training on the memory's content; False when there is too little."""
         x, y = self.memory.arrays()
-        if len(x) < self._fewest:
+        if self._refilling is not None:
+            if len(x) < self.refill and self._refilling < 10 * self.refill:
+                return False
+            self._refilling = None
+        if len(x) < self.min_samples:
             return False
         network = self.network
         decay = self.weight_decay * len(x)
@@ -220,7 +228,8 @@ class ProcessLearner(Learner):
                         network.activation],
             "memory": self.memory.spec(), "method": self.method,
             "evaluations_per_round": self.evaluations_per_round,
-            "min_samples": self.min_samples, "weight_decay": self.weight_decay})
+            "min_samples": self.min_samples, "weight_decay": self.weight_decay,
+            "refill": self.refill})
         write_array(self._process.stdin, b"W", self._published)
         self._reader = threading.Thread(target=self._receive, name="handeye-lummel-reader",
                                         daemon=True)

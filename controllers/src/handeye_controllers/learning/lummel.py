@@ -72,7 +72,8 @@ def main() -> int:
     network = Network(n_inputs, n_hidden, n_outputs, activation)
     learner = Learner(network, memory_from_spec(c["memory"]), weights[1],
                       method=c["method"], evaluations_per_round=c["evaluations_per_round"],
-                      min_samples=c["min_samples"], weight_decay=c["weight_decay"])
+                      min_samples=c["min_samples"], weight_decay=c["weight_decay"],
+                      refill=c.get("refill", 50))
     stop, arrived = threading.Event(), threading.Event()
     reader = threading.Thread(target=_receive, args=(source, learner, stop, arrived),
                               daemon=True)

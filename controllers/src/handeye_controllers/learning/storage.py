@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import zipfile
+import zlib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -68,7 +69,8 @@ def read_npz(path: Path, where: str) -> dict[str, FloatArray]:
             arrays = {key: data[key] for key in data.files}
     except ConfigError:
         raise
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, zlib.error,
+            NotImplementedError, RuntimeError) as exc:  # the last two: unknown or encrypted
         raise ConfigError(f"{where} is not a readable .npz archive: "
                           f"{type(exc).__name__}: {exc}") from exc
     for key, array in arrays.items():

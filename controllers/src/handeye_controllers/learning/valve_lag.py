@@ -11,6 +11,8 @@ assumed but the form of the relation; a rate limit or quantisation shows as scat
 
 from __future__ import annotations
 
+import math
+
 __all__ = ["ValveLag"]
 
 
@@ -49,7 +51,7 @@ class ValveLag:
 
     def restore(self, xy: float, xx: float) -> None:
         """Continue from saved :attr:`sums`."""
-        if not (xx >= 0 and abs(xy) < float("inf")):
+        if not (math.isfinite(xy) and math.isfinite(xx) and xx >= 0):
             raise ValueError(f"expected finite sums with Σx² >= 0, got {xy}, {xx}")
         self._xy, self._xx = float(xy), float(xx)
 
