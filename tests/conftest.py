@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import time
 import weakref
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -80,3 +81,13 @@ def with_features(observation, perception):  # type: ignore[no-untyped-def]
     import dataclasses
 
     return dataclasses.replace(observation, features=perception(observation.frame))
+
+
+def wait_until(condition: Callable[[], bool], timeout: float = 20.0) -> bool:
+    """Poll ``condition`` every 10 ms until it holds (True) or ``timeout`` s pass (False)."""
+    start = time.monotonic()
+    while not condition():
+        if time.monotonic() - start > timeout:
+            return False
+        time.sleep(0.01)
+    return True

@@ -17,16 +17,7 @@ from handeye_hal.recording import load_log
 from handeye_hal.runner import run_scenario
 from handeye_hal.scenario import load_scenario
 
-from ..conftest import SCENARIOS
-
-
-def _wait(condition, timeout=20.0):
-    start = time.monotonic()
-    while not condition():
-        if time.monotonic() - start > timeout:
-            return False
-        time.sleep(0.01)
-    return True
+from ..conftest import SCENARIOS, wait_until
 
 
 def test_valve_lag_learns_alpha_of_a_first_order_valve_and_inverts_it():
@@ -115,7 +106,7 @@ def test_the_learner_process_forgets_on_a_forget_frame():
     try:
         for x in np.linspace(-1, 1, 20):
             learner.add(np.array([x]), np.array([np.sin(x)]))
-        assert _wait(lambda: learner.rounds > 0)
+        assert wait_until(lambda: learner.rounds > 0)
         learner.forget()
         assert len(learner.memory) == 0  # the mirror here
         time.sleep(0.3)  # rounds under way end; then none until 1000 new samples

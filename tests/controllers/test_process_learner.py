@@ -16,14 +16,7 @@ from handeye_controllers.learning.learner import InlineLearner, ProcessLearner
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins, memory_from_spec
 from handeye_controllers.learning.network import Network
 
-
-def _wait(condition, timeout=20.0):
-    start = time.monotonic()
-    while not condition():
-        if time.monotonic() - start > timeout:
-            return False
-        time.sleep(0.01)
-    return True
+from ..conftest import wait_until
 
 
 def test_it_learns_as_the_inline_learner_does_and_stops():
@@ -39,7 +32,7 @@ def test_it_learns_as_the_inline_learner_does_and_stops():
         for _ in range(30):
             inline.weights()
             inline.memory.version += 1  # force another round, as time passes
-        assert _wait(lambda: learner.rounds >= 30)
+        assert wait_until(lambda: learner.rounds >= 30)
         start = learner.fit_error(xs, np.sin(2 * xs))
         assert start < 0.5 * network.error(weights, xs, np.sin(2 * xs)) / len(xs)
         assert len(learner.memory) == 60  # the mirror here holds what the learner holds
@@ -74,7 +67,7 @@ def test_the_learner_process_ends_when_the_controller_process_dies(tmp_path):
         with open(f"/proc/{child}/stat") as stat:
             return stat.read().split()[2] == "Z"
 
-    assert _wait(gone, timeout=10.0)
+    assert wait_until(gone, timeout=10.0)
 
 
 def test_ctrl_c_reaches_the_controller_which_stops_its_learner():

@@ -5,29 +5,17 @@ thesis, 25 here) learns the inverse dynamics of the joint from what the arm actu
 after each tick the sample ``(p1[i], θ[i], θ'[i], θ''[i], θ[i+1], θ'[i+1], θ''[i+1]) →
 p1[i+1]`` says which pressure took the joint from state i to state i+1. To act, the
 network is asked for the pressure that takes the current state to the *wanted* next
-state. The total pressure p1 + p2 is held constant, so p2 follows from p1. Derivatives come from the
-orthonormal-polynomial fit of appendix B.5. Learning starts at the first tick; nothing is
-trained offline.
+state. The total pressure p1 + p2 is held constant, so p2 follows from p1. Derivatives
+come from the orthonormal-polynomial fit of appendix B.5. Learning starts at the first
+tick; nothing is trained offline.
 
-The choices that make this work on the simulated arm, each measured (docs/controllers.md):
-
-- A learning sample is assembled ``sample_half_window`` ticks late, from derivative fits
-  *centred* on ticks i and i+1. An end-point fit at i+1 cannot yet see what the command
-  of tick i did (a 20 ms pressure change moves the joint by a few encoder counts), so
-  the command would be unidentifiable from the sample; the centred fit sees it.
-- Weight decay: θ'[i], θ''[i] and θ'[i+1] are almost collinear in the samples; without a
-  penalty the network exploits that and its output swings with tiny input changes.
-- The wanted next state is the trajectory's when the joint is on it; off it, a state the
-  joint can reach, heading back with ``tracking_rate``.
-- The network learns the *measured* pressure p1[i+1] the joint saw (``target =
-  "pressure"``), not the set-point sent at i: behind a lagging valve the set-point is
-  barely visible in the next state, so set-point samples contradict one another (training
-  error 8× higher). The set-point that reaches the wanted pressure comes from the valve's
-  lag α, learned from the pressure sensor (:class:`~.learning.valve_lag.ValveLag`). With
-  consistent samples the tracking can be twice as stiff.
-- A jump of the prediction error of new samples means the plant changed (a payload):
-  ``change_detection`` then drops the old samples, which would contradict the new ones
-  in the bins for ever (:class:`~.learning.change.ChangeDetector`).
+The choices that make this work on the simulated arm, each measured in docs/controllers.md:
+learning samples from derivative fits *centred* on ticks i and i+1 (``sample_half_window``
+ticks late); weight decay against near-collinear inputs; a wanted next state that heads
+back to the trajectory with ``tracking_rate``; the *measured* pressure as the sample's
+output (``target``), turned into a set-point through the valve's learned lag
+(:class:`~.learning.valve_lag.ValveLag`); and ``change_detection``, which drops the samples
+of a plant that changed (:class:`~.learning.change.ChangeDetector`).
 
 Inputs and output are scaled to about [−1, 1]: pressures by the total pressure, angles by
 the joint range, velocities and accelerations by ``velocity_scale`` and
@@ -39,19 +27,22 @@ uses the one that fits the newest samples best).
 from __future__ import annotations
 
 import logging
-from collections import deque
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 
-from handeye_controllers.learning.change import ChangeDetector
-from handeye_controllers.learning.derivatives import PolynomialDerivatives, fit_derivatives
+from handeye_controllers.learning.derivatives import fit_derivatives
 from handeye_controllers.learning.learner import LEARNERS, Learner, best_learner
-from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
+from handeye_controllers.learning.memory import HypercubeBins
 from handeye_controllers.learning.network import Network
-from handeye_controllers.learning.storage import expect, load_arrays, save_arrays
-from handeye_controllers.learning.valve_lag import ValveLag
+from handeye_controllers.learning.storage import load_arrays, save_arrays
+from handeye_controllers.local_network_joint import (
+    N_INPUTS,
+    JointLearning,
+    joint_arrays,
+    restore_joints,
+)
 from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
@@ -63,24 +54,6 @@ from handeye_hal.units import Pascals, RadiansPerSecond, RadiansPerSecond2, Seco
 __all__ = ["LocalNetworkController"]
 
 log = logging.getLogger(__name__)
-
-N_INPUTS = 7
-
-
-class _Joint:
-    """Everything one joint's controller keeps: estimators, learners, recent history."""
-
-    def __init__(self, learners: list[Learner], window: int, half_window: int) -> None:
-        self.learners = learners
-        self.recent = FifoMemory(N_INPUTS, 1, capacity=50)  # to pick the best learner
-        self.derivatives = PolynomialDerivatives(window=window, degree=2)
-        # (t, θ, scaled p1, scaled command) of the last 2h+1 ticks, for centred estimates
-        self.history: deque[list[float]] = deque(maxlen=2 * half_window + 1)
-        self.previous_centre: FloatArray | None = None  # scaled state at the centre, one tick ago
-        self.valve = ValveLag()
-        self.change = ChangeDetector()
-        self.driver = 0  # index of the learner that drove the last tick
-
 
 class LocalNetworkController(Controller, LearnedState):
     """Learning pressure controller, one network per joint (thesis 6.3).
@@ -207,7 +180,7 @@ class LocalNetworkController(Controller, LearnedState):
         self.change_detection = change_detection
         assert rig.joint_limits is not None
         self._range = np.maximum(np.abs(rig.joint_limits.lower), np.abs(rig.joint_limits.upper))
-        self._joints: list[_Joint] = []
+        self._joints: list[JointLearning] = []
 
     # -- scaling ------------------------------------------------------------------------
     def _state(self, j: int, p1: float, theta: float, rate: float, acc: float) -> FloatArray:
@@ -233,7 +206,7 @@ class LocalNetworkController(Controller, LearnedState):
                              "rate_estimate": 0.0, "learner": 0.0, "valve_lag": float("nan"),
                              "changes": 0.0}
 
-    def _new_joint(self, rng: np.random.Generator) -> _Joint:
+    def _new_joint(self, rng: np.random.Generator) -> JointLearning:
         weights = self.network.initial_weights(rng, scale=0.5)
         learners: list[Learner] = []
         for cells, span in zip(self.granularity, self.memory_span, strict=True):
@@ -244,7 +217,7 @@ class LocalNetworkController(Controller, LearnedState):
             learners.append(kind(self.network, memory, weights, method=self.method,
                                  evaluations_per_round=self.evaluations_per_round,
                                  weight_decay=self.weight_decay))
-        return _Joint(learners, self.derivative_window, self.sample_half_window)
+        return JointLearning(learners, self.derivative_window, self.sample_half_window)
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         assert observation.joints is not None and observation.pressures is not None
@@ -294,7 +267,7 @@ class LocalNetworkController(Controller, LearnedState):
                 }
         return Command(pressures=p)
 
-    def _learn(self, j: int, joint: _Joint, t: float) -> None:
+    def _learn(self, j: int, joint: JointLearning, t: float) -> None:
         """Add the sample that the centred fit of the middle of the history completes."""
         history = joint.history
         if len(history) < history.maxlen:  # type: ignore[operator]
@@ -310,28 +283,16 @@ class LocalNetworkController(Controller, LearnedState):
             x = np.concatenate([joint.previous_centre, centre[1:]])
             # the pressure reached at the centre (or the set-point that led there)
             y = np.array([history[h][2] if self.target == "pressure" else history[h - 1][3]])
+            # exploration's scatter is no change; frozen weights could not relearn
             if self.change_detection and self.learning != "frozen" \
-                    and self._changed(j, joint, t, x, y):  # frozen weights cannot relearn
-                for learner in joint.learners:
-                    learner.forget()
-                joint.recent.clear()
+                    and not self._exploring(t) and joint.forget_if_changed(self.network, x, y):
+                log.info("joint %s: the plant changed at t = %.2f s (prediction error above "
+                         "%g× its running level); the samples of before are dropped",
+                         self.rig.joint_names[j], t, joint.change.ratio)
             for learner in joint.learners:
                 learner.add(x, y)
             joint.recent.add(x, y)
         joint.previous_centre = centre
-
-    def _changed(self, j: int, joint: _Joint, t: float, x: FloatArray, y: FloatArray) -> bool:
-        """Whether the new sample tells of a changed plant (before it is learned)."""
-        if self._exploring(t):  # exploration's scatter is no change
-            return False
-        weights = joint.learners[joint.driver].published  # weights() would train (inline)
-        predicted = self.network.forward(weights, x[None, :])[0]
-        if not joint.change.update(float(np.sum((y - predicted) ** 2))):
-            return False
-        log.info("joint %s: the plant changed at t = %.2f s (prediction error above %g× its "
-                 "running level); the samples of before are dropped",
-                 self.rig.joint_names[j], t, joint.change.ratio)
-        return True
 
     def _exploring(self, t: float) -> bool:
         return bool(self.exploration) and self._t0 is not None \
@@ -364,18 +325,12 @@ class LocalNetworkController(Controller, LearnedState):
 
     # -- learned state ----------------------------------------------------------------------
     def save_learned(self, directory: Path) -> None:
-        arrays: dict[str, FloatArray] = {}
-        for j, joint in enumerate(self._joints):
-            arrays[f"j{j}.valve"] = np.array(joint.valve.sums)
-            for k, learner in enumerate(joint.learners):
-                x, y = learner.memory.arrays()
-                arrays[f"j{j}.l{k}.weights"] = learner.published
-                arrays[f"j{j}.l{k}.x"], arrays[f"j{j}.l{k}.y"] = x, y
         save_arrays(Path(directory), {
             "controller": "local-network", "joints": list(self.rig.joint_names),
             "hidden": self.hidden, "granularity": list(self.granularity),
             "total_pressure": self.total, "velocity_scale": self.velocity_scale,
-            "acceleration_scale": self.acceleration_scale, "target": self.target}, arrays)
+            "acceleration_scale": self.acceleration_scale, "target": self.target},
+            joint_arrays(self._joints))
 
     def load_learned(self, directory: Path) -> None:
         description, arrays = load_arrays(Path(directory))
@@ -390,24 +345,5 @@ class LocalNetworkController(Controller, LearnedState):
                         if key == "target" else "")
                 raise ConfigError(f"learned state in {directory} has {key} = {saved!r}, "
                                   f"this controller {value!r}{hint}")
-        where = f"learned state in {str(directory)!r}"
-        checked = []
-        valves = [expect(arrays, f"j{j}.valve", (2,), where) if f"j{j}.valve" in arrays
-                  else None for j in range(len(self._joints))]  # absent in older states
-        for j, sums in enumerate(valves):
-            if sums is not None and not (np.all(np.isfinite(sums)) and sums[1] >= 0):
-                raise ConfigError(f"{where}: j{j}.valve must be two finite sums with "
-                                  f"Σx² >= 0, got {sums.tolist()}")
-        for j, joint in enumerate(self._joints):  # all checked before anything changes
-            for k, learner in enumerate(joint.learners):
-                x = expect(arrays, f"j{j}.l{k}.x", (None, N_INPUTS), where)
-                checked.append((learner, expect(arrays, f"j{j}.l{k}.weights",
-                                                (self.network.n_weights,), where),
-                                x, expect(arrays, f"j{j}.l{k}.y", (len(x), 1), where)))
-        for joint, sums in zip(self._joints, valves, strict=True):
-            if sums is not None:
-                joint.valve.restore(*sums)
-        for learner, weights, xs, ys in checked:
-            learner.set_weights(weights)
-            for x, y in zip(xs, ys, strict=True):
-                learner.add(x, y)
+        restore_joints(self._joints, arrays, self.network.n_weights,
+                       f"learned state in {str(directory)!r}")
