@@ -39,6 +39,10 @@ exu: Any = _exudyn  # its bundled stubs do not match the runtime API
 esym = exu.symbolic
 GRAVITY = 9.81
 _TUBE_FIELDS = 4
+INTEGRATORS = {"RK67": exu.DynamicSolverType.RK67, "RK44": exu.DynamicSolverType.RK44}
+"""Exudyn's fixed-step explicit integrators the arm offers. RK67 at 5 ms matches RK44 at
+1 ms (both within 1e-5 deg of a 0.05 ms reference over 20 s) at about twice the speed
+(benchmarks/softarm_peer.py)."""
 END_STOP_MARGIN = math.radians(2.0)
 """The mechanical end stops sit this far beyond the nominal joint range [rad] (assumed)."""
 
@@ -72,11 +76,17 @@ class ArmModel:
     step : float
         Integration step [s].
     force_law : "symbolic" or "python"
+    integrator : "RK67" or "RK44"
+        Exudyn's explicit Runge-Kutta method of order 6 (7 stages) or 4; see
+        ``INTEGRATORS``.
     """
 
     def __init__(self, active: tuple[int, ...], law: MuscleLaw, *, payload: float,
                  damping_ratio: float, total_pressure: float, step: float,
-                 force_law: str = "symbolic") -> None:
+                 force_law: str = "symbolic", integrator: str = "RK67") -> None:
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got "
+                             f"{integrator!r}")
         self.active = active
         self.law = law
         self.step_size = step
@@ -99,6 +109,7 @@ class ArmModel:
         self._variables = self._make_variables()
         self._input_reals = [real for k in range(2 * n) for real in self._variables[f"tube{k}"]]
         self._inputs = np.zeros((2 * n, _TUBE_FIELDS))  # the same inputs, for Python
+        self._sent = self._inputs.ravel().tolist()  # the values the symbolic reals hold
         self._t0 = 0.0
         self._inv_tau = 25.0
         if force_law == "symbolic":
@@ -109,7 +120,7 @@ class ArmModel:
         else:
             raise ValueError(f"force_law must be 'symbolic' or 'python', got {force_law!r}")
         self._mbs.Assemble()
-        self._settings = self._solver_settings(step)
+        self._settings = self._solver_settings(step, INTEGRATORS[integrator])
         self._solver = exu.MainSolverExplicit()
         self._solver.InitializeSolver(self._mbs, self._settings)
         self._initial = self._mbs.systemData.GetSystemState(exu.ConfigurationType.Current)
@@ -133,18 +144,25 @@ class ArmModel:
             groups.append(bodies[first:last])
         return groups
 
+    def link_inertias(self, payload: float) -> list[RigidBodyInertia]:
+        """The rigid body each active joint moves (the links up to the next active joint
+        merged), with COM and inertia relative to that joint's position at zero angles."""
+        positions = joint_positions()
+        return [_merged_inertia(group, positions[index])
+                for index, group in zip(self.active, self._link_groups(payload), strict=True)]
+
     def _build_tree(self, payload: float) -> Any:
         positions = joint_positions()
         links = []
         previous = np.zeros(3)
-        groups = self._link_groups(payload)
-        for k, (index, group) in enumerate(zip(self.active, groups, strict=True)):
+        for k, (index, inertia) in enumerate(zip(self.active, self.link_inertias(payload),
+                                                 strict=True)):
             origin = positions[index]
             joint_type = exu.JointType.RevoluteZ if JOINTS[index].axis == "z" else \
                 exu.JointType.RevoluteY
             ht = np.eye(4)
             ht[:3, 3] = origin - previous
-            links.append(TreeLink(linkInertia=_merged_inertia(group, origin), jointType=joint_type,
+            links.append(TreeLink(linkInertia=inertia, jointType=joint_type,
                                   jointHT=ht, parent=k - 1, graphicsDataList=[]))
             previous = origin
         return self._mbs.CreateKinematicTree(listOfTreeLinks=links,
@@ -235,12 +253,13 @@ class ArmModel:
         return force
 
     @staticmethod
-    def _solver_settings(step: float) -> Any:
+    def _solver_settings(step: float, solver: Any) -> Any:
         ss = exu.SimulationSettings()
         ss.timeIntegration.verboseMode = 0
         ss.timeIntegration.numberOfSteps = 1
-        ss.timeIntegration.endTime = step
-        ss.timeIntegration.solverType = exu.DynamicSolverType.RK44
+        ss.timeIntegration.endTime = step  # fixes the step size for every later SolveSteps
+        ss.timeIntegration.automaticStepSize = False
+        ss.timeIntegration.solverType = solver
         ss.timeIntegration.explicit.computeEndOfStepAccelerations = False  # ~20 % faster
         ss.solution.file.write = False  # never write ./solution/ files
         ss.solution.sensors.active = False
@@ -258,21 +277,25 @@ class ArmModel:
         inputs[:, 0] = segment.target * d2
         inputs[:, 1] = (segment.p_ramp - segment.target) * d2
         inputs[:, 2] = segment.t_ramp
-        inputs[:, 3] = segment.rate * d2
+        # R·min(s − t_ramp, 0) vanishes for t_ramp = 0: a constant 0 there saves a SetValue
+        inputs[:, 3] = np.where(segment.t_ramp > 0, segment.rate, 0.0) * d2
         self._t0 = t0
         v = self._variables
         v["t0"].SetValue(t0)
         if 1.0 / segment.tau != self._inv_tau:
             self._inv_tau = 1.0 / segment.tau
             v["inv_tau"].SetValue(self._inv_tau)
-        for real, value in zip(self._input_reals, inputs.ravel().tolist(), strict=True):
-            real.SetValue(value)
+        values = inputs.ravel().tolist()
+        for real, value, sent in zip(self._input_reals, values, self._sent, strict=True):
+            if value != sent:  # a symbolic SetValue costs about 0.4 us; most inputs repeat
+                real.SetValue(value)
+        self._sent = values
 
-    def advance(self, t_end: float, steps: int) -> None:
-        """Integrate to ``t_end`` [s] in ``steps`` fixed steps."""
+    def advance(self, t_end: float) -> None:
+        """Integrate to ``t_end`` [s] in steps of ``step_size`` (the last one shortened to
+        land on ``t_end``; exudyn keeps the step size it was initialised with)."""
         it = self._solver.it
         it.endTime = t_end
-        it.numberOfSteps = steps
         self._solver.SolveSteps(self._mbs, self._settings)
         self._q = np.asarray(self._mbs.systemData.GetODE2Coordinates(), dtype=float)
 
@@ -322,9 +345,7 @@ class ArmModel:
         """Change the payload in the gripper [kg]; takes effect from the next step."""
         if mass == self._payload:
             return
-        positions = joint_positions()
-        inertias = [_merged_inertia(group, positions[index])
-                    for index, group in zip(self.active, self._link_groups(mass), strict=True)]
+        inertias = self.link_inertias(mass)
         set_parameter = self._mbs.SetObjectParameter
         set_parameter(self._tree, "linkMasses", [b.mass for b in inertias])
         set_parameter(self._tree, "linkCOMs", exu.Vector3DList([list(b.com) for b in inertias]))
