@@ -2,7 +2,8 @@
 
 Both runs: one joint, 20 ms communication/control period, the same pressure programme,
 the FMU sub-stepping as it always does (10 ms). The in-process run is the baseline,
-measured in the same run; the ratio is FMU time / in-process time.
+measured in the same run; the ratio is FMU time / in-process time, best of three, with
+every output recorded (fmpy's default) and with one.
 
     python benchmarks/fmu_overhead.py            # 60 s simulated
     python benchmarks/fmu_overhead.py --short    # 2 s, correctness only (CI)
@@ -12,6 +13,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -47,35 +50,65 @@ def in_process(table: np.ndarray) -> tuple[float, float]:
     return wall, theta
 
 
-def through_fmu(fmu: Path, table: np.ndarray, duration: float) -> tuple[float, float]:
+def through_fmu(fmu: Path, table: np.ndarray, duration: float,
+                outputs: list[str] | None = None) -> tuple[float, float]:
+    """Wall time [s] and final j2 angle [rad]; every output recorded unless ``outputs``."""
     start = time.perf_counter()
     result = simulate_fmu(str(fmu), stop_time=duration, step_size=STEP, output_interval=STEP,
-                          input=table)
+                          input=table, output=outputs)
     return time.perf_counter() - start, float(result["j2.theta"][-1])
+
+
+def in_child(fmu: Path, duration: float, output: str) -> tuple[float, float]:
+    """:func:`through_fmu` in a fresh interpreter. Several pythonfmu instances in one
+    process, followed by an exudyn plant, corrupted the heap at interpreter exit here
+    (pythonfmu 0.7 releases interpreter objects it does not own, issue #228): one FMU run
+    per process, as a command-line fmpy user has it."""
+    result = subprocess.run([sys.executable, __file__, "--child", str(fmu), str(duration),
+                             output], capture_output=True, text=True, check=False)
+    if result.returncode != 0:
+        raise SystemExit(f"the FMU run failed ({result.returncode}): {result.stderr[-2000:]}")
+    wall, theta = json.loads(result.stdout.strip().splitlines()[-1])
+    return float(wall), float(theta)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", action="store_true")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--child", nargs=3, metavar=("FMU", "SECONDS", "OUTPUT"),
+                        help=argparse.SUPPRESS)
     args = parser.parse_args()
-    duration = 2.0 if args.short else 60.0
+    if args.child:  # one FMU run in this process; see in_child
+        fmu, seconds, output = args.child
+        wall, theta = through_fmu(Path(fmu), programme(float(seconds)), float(seconds),
+                                  None if output == "all" else [output])
+        print(json.dumps([wall, theta]))
+        return
+    duration, repeats = (2.0, 1) if args.short else (60.0, 3)
     table = programme(duration)
-    with tempfile.TemporaryDirectory() as work:
+    with tempfile.TemporaryDirectory() as work:  # best of ``repeats``, interleaved
         fmu = export_fmu(joints=1, output=Path(work) / "SoftArm.fmu")
-        fmu_wall, fmu_theta = through_fmu(fmu, table, duration)
-    base_wall, base_theta = in_process(table)
-    if abs(fmu_theta - base_theta) > 1e-9:
-        raise SystemExit(f"FMU and in-process runs disagree: {fmu_theta} vs {base_theta} rad")
+        runs = [(in_child(fmu, duration, "all"), in_child(fmu, duration, "j2.theta"),
+                 in_process(table)) for _ in range(repeats)]
+    (fmu_wall, fmu_theta), (one_wall, one_theta), (base_wall, base_theta) = (
+        min(run[k] for run in runs) for k in range(3))
+    for theta in (fmu_theta, one_theta):
+        if abs(theta - base_theta) > 1e-9:
+            raise SystemExit(f"FMU and in-process runs disagree: {theta} vs {base_theta} rad")
     figures = {"simulated_s": duration, "in_process_wall_s": round(base_wall, 3),
-               "fmu_wall_s": round(fmu_wall, 3), "ratio": round(fmu_wall / base_wall, 2)}
+               "fmu_wall_s": round(fmu_wall, 3), "ratio": round(fmu_wall / base_wall, 2),
+               "fmu_one_output_wall_s": round(one_wall, 3),
+               "ratio_one_output": round(one_wall / base_wall, 2)}
     if args.json:
         print(json.dumps(figures, indent=2))
         return
     print(f"SoftArm, 1 joint, {duration:g} s simulated at {STEP * 1e3:.0f} ms steps"
           + (" (short run: not a measurement)" if args.short else ""))
     print(f"  in-process {base_wall:7.3f} s   through fmpy {fmu_wall:7.3f} s   "
-          f"ratio {fmu_wall / base_wall:.2f}x")
+          f"ratio {fmu_wall / base_wall:.2f}x (every output recorded)")
+    print(f"  {'':26}through fmpy {one_wall:7.3f} s   ratio {one_wall / base_wall:.2f}x "
+          "(j2.theta recorded)")
 
 
 if __name__ == "__main__":

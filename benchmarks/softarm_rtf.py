@@ -1,9 +1,10 @@
 """Real-time factor of the SoftArm plant (simulated seconds per wall second).
 
-For 1, 3 and 5 joints, 1 ms RK4 steps, 20 ms control period, everything on (valve
-dynamics with rate limit, 11-bit quantisation, hysteresis, creep, encoder noise), driven
-through the PressureValve interface by a sine pressure programme. The baseline, measured in
-the same run, is the same model with the muscle law as a plain Python force callback.
+For 1, 3 and 5 joints, 20 ms control period, everything on (valve dynamics with rate limit,
+11-bit quantisation, hysteresis, creep, encoder noise), driven through the PressureValve
+interface by a sine pressure programme, at the plant's defaults (RK67, 5 ms steps). Two
+baselines are measured in the same run: the previous default (RK44 at 1 ms, as accurate:
+``softarm_peer.py``) and the muscle law as a plain Python force callback.
 
     python benchmarks/softarm_rtf.py            # full measurement
     python benchmarks/softarm_rtf.py --short    # seconds-long correctness run (CI)
@@ -24,10 +25,11 @@ from handeye_plants.softarm import SoftArmPlant
 PERIOD = 0.02
 
 
-def real_time_factor(joints: int, force_law: str, seconds: float, repeats: int) -> float:
+def real_time_factor(joints: int, seconds: float, repeats: int, **options: str | float
+                     ) -> float:
     """Best of ``repeats`` runs of ``seconds`` simulated time [s/s]."""
     best = 0.0
-    plant = SoftArmPlant(joints=joints, force_law=force_law)  # type: ignore[arg-type]
+    plant = SoftArmPlant(joints=joints, **options)  # type: ignore[arg-type]
     valves, robot = plant.devices.valves, plant.devices.robot
     assert valves is not None and robot is not None
     with valves, robot:
@@ -53,22 +55,26 @@ def main() -> None:
     seconds, baseline_seconds, repeats = (1.0, 0.2, 1) if args.short else (20.0, 3.0, 3)
     rows = []
     for joints in (1, 3, 5):
-        symbolic = real_time_factor(joints, "symbolic", seconds, repeats)
-        python = real_time_factor(joints, "python", baseline_seconds, repeats)
-        if not (symbolic > 0 and python > 0):
+        default = real_time_factor(joints, seconds, repeats)
+        previous = real_time_factor(joints, seconds, repeats, integrator="RK44",
+                                    integration_step=1e-3)
+        python = real_time_factor(joints, baseline_seconds, repeats, force_law="python")
+        if not (default > 0 and previous > 0 and python > 0):
             raise SystemExit("benchmark produced no measurement")
-        rows.append({"joints": joints, "rtf_symbolic": round(symbolic, 1),
-                     "rtf_python_callback": round(python, 1),
-                     "ratio": round(symbolic / python, 2)})
+        rows.append({"joints": joints, "rtf_default": round(default, 1),
+                     "rtf_rk44_1ms": round(previous, 1), "rtf_python_callback": round(python, 1),
+                     "speedup_over_rk44_1ms": round(default / previous, 2),
+                     "speedup_over_python_callback": round(default / python, 2)})
     if args.json:
         print(json.dumps(rows, indent=2))
         return
-    print(f"SoftArm real-time factor, 1 ms RK4, {PERIOD * 1e3:.0f} ms control period, "
-          "all effects on" + (" (short run: not a measurement)" if args.short else ""))
-    print(f"{'joints':>6} {'symbolic':>10} {'python cb':>10} {'ratio':>7}")
+    print(f"SoftArm real-time factor, {PERIOD * 1e3:.0f} ms control period, all effects on"
+          + (" (short run: not a measurement)" if args.short else ""))
+    print(f"{'joints':>6} {'RK67 5 ms':>10} {'RK44 1 ms':>10} {'python cb':>10} {'speed-ups':>14}")
     for row in rows:
-        print(f"{row['joints']:>6} {row['rtf_symbolic']:>9.1f}x {row['rtf_python_callback']:>9.1f}x"
-              f" {row['ratio']:>6.2f}x")
+        print(f"{row['joints']:>6} {row['rtf_default']:>9.1f}x {row['rtf_rk44_1ms']:>9.1f}x "
+              f"{row['rtf_python_callback']:>9.1f}x {row['speedup_over_rk44_1ms']:>6.2f}x "
+              f"{row['speedup_over_python_callback']:>6.2f}x")
 
 
 if __name__ == "__main__":

@@ -215,6 +215,23 @@ def test_bad_parameters_name_the_key():
         SoftArmPlant(active_joints=(0,))
 
 
+def test_gripper_position_matches_a_product_of_rotation_matrices():
+    def rotation(axis, angle):
+        c, s = math.cos(angle), math.sin(angle)
+        if axis == "z":
+            return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+    rng = np.random.default_rng(3)
+    for q in rng.uniform(-1.6, 1.6, (50, 5)):
+        frame, point = np.eye(3), np.zeros(3)
+        for joint, angle in zip(JOINTS, q, strict=True):
+            point = point + frame @ [0.0, 0.0, -joint.offset]
+            frame = frame @ rotation(joint.axis, angle)
+        expected = point + frame @ [0.0, 0.0, -GRIPPER_DEPTH]
+        np.testing.assert_allclose(gripper_position(q), expected, atol=1e-12)
+
+
 def test_gripper_position_at_rest_and_turned():
     depth = sum(j.offset for j in JOINTS) + GRIPPER_DEPTH
     np.testing.assert_allclose(gripper_position(np.zeros(5)), [0, 0, -depth], atol=1e-12)

@@ -26,6 +26,7 @@ import shutil
 import sys
 import tempfile
 import textwrap
+import weakref
 import zipfile
 from collections.abc import Callable
 from pathlib import Path
@@ -91,9 +92,10 @@ class SoftArmSlave(Fmi2Slave):
         self.units: dict[str, str] = {}
         self.parameters: dict[str, Any] = {
             "payload": 0.0, "supply_pressure": 6.0e5, "hysteresis": True, "creep": True,
-            "thermal_drift_rate": 0.0, "integration_step": 1e-3}
+            "thermal_drift_rate": 0.0, "integration_step": 5e-3}
         self.inputs = {f"{c}.p_set": 2.2e5 for c in self.channels}
         tip = gripper_position(np.zeros(len(JOINTS)))
+        self._stale_joints = self._stale_gripper = False  # see _read_outputs
         self.outputs: dict[str, float] = {
             **{f"{j}.theta": 0.0 for j in self.joint_names},
             **{f"{j}.omega": 0.0 for j in self.joint_names},
@@ -106,7 +108,7 @@ class SoftArmSlave(Fmi2Slave):
             "payload": ("kg", "mass in the gripper, 0-3 kg"),
             "supply_pressure": ("Pa", "supply pressure: the highest tube pressure"),
             "thermal_drift_rate": ("1/s", "growth rate of the tube pair's asymmetry"),
-            "integration_step": ("s", "largest RK4 step of the arm's dynamics"),
+            "integration_step": ("s", "step of the arm's RK67 integrator"),
         }
         for name, (unit, text) in described.items():
             self._real(name, unit, text, self.parameters, Fmi2Causality.parameter,
@@ -135,9 +137,10 @@ class SoftArmSlave(Fmi2Slave):
               initial: Fmi2Initial | None) -> None:
         self.units[name] = unit
         writable = causality in (Fmi2Causality.input, Fmi2Causality.parameter)
+        getter = _getter(store, name) if writable else _output_getter(weakref.ref(self), name)
         self.register_variable(Real(
             name, causality=causality, variability=variability, initial=initial,
-            description=f"{text} [{unit}]", getter=_getter(store, name),
+            description=f"{text} [{unit}]", getter=getter,
             setter=_setter(store, name) if writable else None), nested=False)
 
     # -- FMI calls ----------------------------------------------------------------------
@@ -185,18 +188,33 @@ class SoftArmSlave(Fmi2Slave):
         self.terminate()
 
     def _read_outputs(self) -> None:
-        truth = self.plant.truth()
-        for i, j in enumerate(self.joint_names):
-            self.outputs[f"{j}.theta"] = float(truth["q"][i])
-            self.outputs[f"{j}.omega"] = float(truth["dq"][i])
-        for k, channel in enumerate(self.channels):
-            self.outputs[f"{channel}.p"] = float(truth["p"][k])
-        for axis, value in zip("xyz", truth["gripper_position"], strict=True):
-            self.outputs[f"gripper.{axis}"] = float(value)
+        """Mark the outputs stale: :meth:`_output` computes them when the importer first
+        asks, the gripper's forward kinematics only if it asks for the gripper."""
+        self._stale_joints = self._stale_gripper = True
+
+    def _output(self, name: str) -> float:
+        if self.plant is not None and self._stale_joints:
+            truth = self.plant.joint_truth()
+            for i, j in enumerate(self.joint_names):
+                self.outputs[f"{j}.theta"] = float(truth["q"][i])
+                self.outputs[f"{j}.omega"] = float(truth["dq"][i])
+            for k, channel in enumerate(self.channels):
+                self.outputs[f"{channel}.p"] = float(truth["p"][k])
+            self._stale_joints = False
+        if self.plant is not None and self._stale_gripper and name.startswith("gripper."):
+            for axis, value in zip("xyz", self.plant.gripper_position(), strict=True):
+                self.outputs[f"gripper.{axis}"] = float(value)
+            self._stale_gripper = False
+        return float(self.outputs[name])
 
 
 def _getter(store: dict[str, Any], name: str) -> Callable[[], Any]:
     return lambda: store[name]
+
+
+def _output_getter(slave: weakref.ref[SoftArmSlave], name: str) -> Callable[[], float]:
+    # a weak reference: fmi2Reset drops the slave, whose __del__ must release its plant
+    return lambda: slave()._output(name)  # type: ignore[union-attr]
 
 
 def _setter(store: dict[str, Any], name: str) -> Callable[[Any], None]:

@@ -173,19 +173,22 @@ def axis_inertia(joint_index: int, payload: float) -> float:
 
 def gripper_position(q_full: FloatArray) -> FloatArray:
     """Position of the gripper's centre in the base frame [m], shape (3,), for all five
-    joint angles ``q_full`` (shape (5,), rad; locked joints at 0)."""
-    positions = joint_positions()
-    tip = positions[-1] + np.array([0.0, 0.0, -GRIPPER_DEPTH])
-    rotation = np.eye(3)
-    point = np.zeros(3)
-    origin_previous = np.zeros(3)
-    for joint, origin, angle in zip(JOINTS, positions, q_full, strict=True):
-        point = point + rotation @ (origin - origin_previous)
+    joint angles ``q_full`` (shape (5,), rad; locked joints at 0).
+
+    Every link hangs straight down its joint frame's z axis, so only the frames' columns
+    are needed: a z rotation turns columns x, y; a y rotation turns x and z; the point moves
+    along the current z column by each link's offset (plain floats: this runs every tick).
+    """
+    x, y, z = [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]  # rotation matrix columns
+    point = [0.0, 0.0, 0.0]
+    for joint, angle in zip(JOINTS, q_full, strict=True):
+        for k in range(3):
+            point[k] -= joint.offset * z[k]
         c, s = math.cos(angle), math.sin(angle)
         if joint.axis == "z":
-            step = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            x, y = [c * a + s * b for a, b in zip(x, y, strict=True)], \
+                [c * b - s * a for a, b in zip(x, y, strict=True)]
         else:
-            step = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-        rotation = rotation @ step
-        origin_previous = origin
-    return point + rotation @ (tip - positions[-1])
+            x, z = [c * a - s * b for a, b in zip(x, z, strict=True)], \
+                [s * a + c * b for a, b in zip(x, z, strict=True)]
+    return np.array([p - GRIPPER_DEPTH * k for p, k in zip(point, z, strict=True)])

@@ -16,7 +16,7 @@ from handeye_hal.signals import Signal
 from handeye_hal.units import Kilograms, Pascals, Radians, Seconds
 from handeye_plants.rng_state import rng_from_words, rng_words
 from handeye_plants.softarm.devices import SoftArmEncoders, SoftArmValves
-from handeye_plants.softarm.model import END_STOP_MARGIN, ArmModel
+from handeye_plants.softarm.model import END_STOP_MARGIN, INTEGRATORS, ArmModel
 from handeye_plants.softarm.parameters import (
     ACTIVE_BY_COUNT,
     JOINTS,
@@ -76,7 +76,12 @@ class SoftArmPlant(Plant):
     damping_ratio : float
         Viscous joint damping, as a fraction of critical damping at the middle position.
     integration_step : float
-        Largest RK4 step [s]; each ``step(dt)`` uses ``ceil(dt / integration_step)`` equal steps.
+        Integration step [s]; a ``step(dt)`` that is not a multiple of it ends with a shorter
+        step.
+    integrator : "RK67" or "RK44"
+        Exudyn's explicit Runge-Kutta method: order 6 at the default 5 ms step is as accurate
+        as order 4 at 1 ms (1e-5 deg of a fine reference over 20 s) and twice as fast
+        (``benchmarks/softarm_peer.py``).
     force_law : "symbolic" or "python"
         The muscle law as an exudyn symbolic user function (fast) or a Python callback (the
         benchmark's baseline); both give the same results.
@@ -102,7 +107,8 @@ class SoftArmPlant(Plant):
         encoder_resolution: Radians = 2 * math.pi / 2**14,
         encoder_noise: Radians = math.radians(0.01),
         damping_ratio: float = 0.3,
-        integration_step: Seconds = 1e-3,
+        integration_step: Seconds = 5e-3,
+        integrator: Literal["RK67", "RK44"] = "RK67",
         force_law: Literal["symbolic", "python"] = "symbolic",
     ) -> None:
         if active_joints:
@@ -139,6 +145,8 @@ class SoftArmPlant(Plant):
         _check(0 < damping_ratio <= 5, "damping_ratio", "must be in (0, 5]", damping_ratio)
         _check(1e-5 <= integration_step <= 0.05, "integration_step", "must be in [1e-5, 0.05] s",
                integration_step)
+        _check(integrator in INTEGRATORS, "integrator", f"must be one of {sorted(INTEGRATORS)}",
+               repr(integrator))
 
         self.active = active
         self.joint_names = tuple(JOINTS[i].name for i in active)
@@ -157,7 +165,7 @@ class SoftArmPlant(Plant):
         self._initial_thermal_rate = thermal_drift_rate
         self._model = ArmModel(active, MuscleLaw(), payload=payload, damping_ratio=damping_ratio,
                                total_pressure=2 * initial_pressure, step=integration_step,
-                               force_law=force_law)
+                               force_law=force_law, integrator=integrator)
         self._rubber = RubberState(self.n_joints, RubberEffects(
             hysteresis=hysteresis, kappa=hysteresis_kappa, creep=creep, beta=creep_gain,
             tau_creep=creep_time_constant))
@@ -199,8 +207,7 @@ class SoftArmPlant(Plant):
         segment = ValveSegment.plan(self._p, self._p_set, self.valve_time_constant,
                                     self.valve_rate_limit)
         self._model.set_inputs(t0, segment, self._rubber.diameters(self._model.nominal_diameter))
-        steps = max(1, math.ceil(dt / self.integration_step - 1e-9))
-        self._model.advance(t0 + dt, steps)
+        self._model.advance(t0 + dt)
         q = self._model.q
         self._check_divergence(q, t0 + dt)
         p_end = segment.at(dt)
@@ -232,10 +239,17 @@ class SoftArmPlant(Plant):
                 Signal("gripper_position", "m", "the gripper's centre", (3,), ("x", "y", "z")))
 
     def truth(self) -> dict[str, FloatArray]:
+        return {**self.joint_truth(), "gripper_position": self.gripper_position()}
+
+    def joint_truth(self) -> dict[str, FloatArray]:
+        """The joint part of :meth:`truth`: ``q`` [rad], ``dq`` [rad/s], ``p`` [Pa]."""
+        return {"q": self._model.q, "dq": self._model.dq, "p": self._p.copy()}
+
+    def gripper_position(self) -> FloatArray:
+        """The gripper's centre in the base frame [m], shape (3,)."""
         q_full = np.zeros(len(JOINTS))
         q_full[list(self.active)] = self._model.q
-        return {"q": self._model.q, "dq": self._model.dq, "p": self._p.copy(),
-                "gripper_position": gripper_position(q_full)}
+        return gripper_position(q_full)
 
     # -- what the devices use -----------------------------------------------------------
     def measured_angles(self) -> FloatArray:
