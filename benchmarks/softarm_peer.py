@@ -4,15 +4,15 @@ Both simulators integrate the same arm (bodies, joints, gravity; the muscle law 
 damping and the end stops: ``peers/softarm_mujoco.py``) and are driven, period by period
 (20 ms), by the same Python code the plant's ``step`` runs: 11-bit set-points of one
 pressure programme (sines and steps that reach the valves' rate limit), the valve path,
-hysteresis and creep. Noise is off. For every simulator, integrator and step size
-(0.25-20 ms) the benchmark measures the largest joint-angle error over 20 s against a
-reference (exudyn RK67 at 0.1 ms, checked against MuJoCo RK4 at 0.05 ms) and the real-time
-factor (simulated s per wall s, best of three). At equal accuracy (largest error
-<= 0.01 deg) it reports the fastest setting of each and the ratio exudyn/MuJoCo, for 1, 3
-and 5 joints, beside the plant itself at its defaults with every effect and its devices
-(``SoftArmPlant``, as ``softarm_rtf.py`` runs it).
+hysteresis and creep. Noise is off. For every simulator, integrator and step size (0.25-20
+ms) the benchmark measures the largest joint-angle error over 20 s against a reference
+(exudyn RK67 at 0.1 ms, checked against MuJoCo RK4 at 0.05 ms) and the real-time factor
+(simulated s per wall s, best of three rounds over every setting). At equal accuracy
+(largest error <= 0.01 deg) it reports the fastest setting of each and the ratio
+exudyn/MuJoCo, for 1, 3 and 5 joints, beside the plant itself at its defaults with every
+effect and its devices (``SoftArmPlant``, as ``softarm_rtf.py`` runs it).
 
-    python benchmarks/softarm_peer.py                 # full measurement (about 10 min)
+    python benchmarks/softarm_peer.py                 # full measurement (about 3 min)
     python benchmarks/softarm_peer.py --plot docs/img/softarm-peer.png
     python benchmarks/softarm_peer.py --json          # figures as JSON
     python benchmarks/softarm_peer.py --short         # seconds-long correctness run (CI)
@@ -96,26 +96,39 @@ def make(simulator: str, joints: int, step: float, integrator: str) -> Model:
 
 
 def measure(simulator: str, joints: int, step: float, integrator: str, setpoints: np.ndarray,
-            reference: np.ndarray, repeats: int) -> dict[str, Any]:
-    """Largest error [deg] and best real-time factor of one setting (fresh model per run)."""
-    best, error = math.inf, math.inf
-    for _ in range(repeats):
-        model = make(simulator, joints, step, integrator)
-        try:
-            q, wall = drive(model, setpoints)
-            error = float(np.degrees(np.max(np.abs(q - reference))))
-        except FloatingPointError:  # a diverged explicit step
-            wall, error = math.inf, math.inf
-        finally:
-            if isinstance(model, MujocoArm):
-                model.close()
-        best = min(best, wall)
-        if not math.isfinite(error):
-            break
-    seconds = len(setpoints) * PERIOD
+            reference: np.ndarray) -> dict[str, Any]:
+    """Largest error [deg] and real-time factor of one run of one setting (fresh model)."""
+    model = make(simulator, joints, step, integrator)
+    try:
+        q, wall = drive(model, setpoints)
+        error = float(np.degrees(np.max(np.abs(q - reference))))
+    except FloatingPointError:  # a diverged explicit step
+        wall, error = math.inf, math.inf
+    finally:
+        if isinstance(model, MujocoArm):
+            model.close()
     return {"joints": joints, "simulator": simulator, "integrator": integrator,
             "step_ms": round(step * 1e3, 4), "max_error_deg": error,
-            "rtf": round(seconds / best, 1) if math.isfinite(best) else 0.0}
+            "rtf": round(len(setpoints) * PERIOD / wall, 1) if math.isfinite(wall) else 0.0}
+
+
+def measure_all(joints: int, steps_per_period: Sequence[int], setpoints: np.ndarray,
+                reference: np.ndarray, repeats: int) -> list[dict[str, Any]]:
+    """Every setting, best of ``repeats`` rounds; each round runs every setting once, so a
+    drift of the machine's speed (up to 2x over minutes on these VMs) hits all alike."""
+    settings = [(sim, integrator, PERIOD / k) for sim, integrators in INTEGRATORS.items()
+                for integrator in integrators for k in steps_per_period]
+    best: list[dict[str, Any]] = []
+    for round_ in range(repeats):
+        for i, (sim, integrator, step) in enumerate(settings):
+            if round_ and not math.isfinite(best[i]["max_error_deg"]):
+                continue  # diverged once: the same again
+            row = measure(sim, joints, step, integrator, setpoints, reference)
+            if round_ == 0:
+                best.append(row)
+            elif row["rtf"] > best[i]["rtf"]:
+                best[i] = row
+    return best
 
 
 def plant_rtf(joints: int, seconds: float, repeats: int) -> float:
@@ -155,9 +168,7 @@ def run(joint_counts: Sequence[int], seconds: float, steps_per_period: Sequence[
         references.append({"joints": joints, "range_deg": round(float(np.degrees(
             np.max(np.abs(reference)))), 1), "mujoco_fine_vs_exudyn_fine_deg": float(
             np.degrees(np.max(np.abs(cross - reference))))})
-        these = [measure(sim, joints, PERIOD / k, integrator, setpoints, reference, repeats)
-                 for sim, integrators in INTEGRATORS.items() for integrator in integrators
-                 for k in steps_per_period]
+        these = measure_all(joints, steps_per_period, setpoints, reference, repeats)
         rows += these
         exudyn, mujoco = fastest_within(these, "exudyn"), fastest_within(these, "mujoco")
         summary.append({
@@ -174,6 +185,7 @@ def plot(result: dict[str, Any], path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     counts = [s["joints"] for s in result["equal_accuracy"]]
     fig, axes = plt.subplots(1, len(counts), figsize=(4.2 * len(counts), 3.8), squeeze=False)
@@ -192,6 +204,7 @@ def plot(result: dict[str, Any], path: Path) -> None:
         ax.axhline(TOLERANCE_DEG, color="grey", ls="--", lw=1)
         ax.set_title(f"{joints} joint{'s' * (joints > 1)}")
         ax.set_xlabel("real-time factor [s/s]")
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].set_ylabel("largest joint-angle error over 20 s [deg]")
     axes[0][-1].legend(fontsize=7)

@@ -87,6 +87,11 @@ class MujocoArm:
         # mjcb_passive is global to the process: one MujocoArm is live at a time.
         self._callback = ctypes.cast(self._lib.softarm_passive, _CALLBACK)
         mujoco.set_mjcb_passive(self._callback)
+        # MuJoCo's default warning handler appends to ./MUJOCO_LOG.TXT; keep the messages
+        # here instead (advance turns an instability into an exception anyway).
+        self.warnings: list[str] = []
+        self._previous_warning = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(self.warnings.append)
 
     def _mjcf(self, arm: ArmModel, integrator: str) -> str:
         if integrator not in INTEGRATORS:
@@ -146,8 +151,11 @@ class MujocoArm:
         steps = max(1, math.ceil(span / self.step_size - 1e-9))
         self.model.opt.timestep = span / steps
         mujoco.mj_step(self.model, self.data, nstep=steps)
-        if not np.all(np.isfinite(self.data.qpos)):
-            raise FloatingPointError(f"MuJoCo diverged at t = {self.data.time:.3f} s")
+        # MuJoCo resets an unstable simulation to its initial state with a warning instead
+        # of returning NaN: count that as divergence too
+        unstable = self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0
+        if unstable or not np.all(np.isfinite(self.data.qpos)):
+            raise FloatingPointError(f"MuJoCo diverged in the period ending at t = {t_end:.3f} s")
 
     @property
     def q(self) -> FloatArray:
@@ -160,4 +168,5 @@ class MujocoArm:
 
     def close(self) -> None:
         mujoco.set_mjcb_passive(None)
+        mujoco.set_mju_user_warning(self._previous_warning)
 
