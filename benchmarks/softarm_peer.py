@@ -45,19 +45,26 @@ from handeye_plants.valve_grid import quantise
 PERIOD = 0.02
 SUPPLY, MEAN_PRESSURE, TAU, RATE_LIMIT, BITS = 6.0e5, 2.2e5, 0.04, 3.0e6, 11
 TOLERANCE_DEG = 0.01
+COMMON_STEP = 1.4e5  # [Pa]: each edge of the common-mode square wave moves both tubes
 STEPS_PER_PERIOD = (80, 40, 20, 10, 5, 4, 3, 2, 1)  # 0.25 ms ... 20 ms
 INTEGRATORS = {"exudyn": ("RK44", "RK67"), "mujoco": ("RK4", "Euler", "implicitfast")}
 Model: TypeAlias = ArmModel | MujocoArm
 
 
 def programme(joints: int, periods: int) -> np.ndarray:
-    """Set-points [Pa], shape (periods, 2·joints): per joint a sine plus a square wave whose
-    edges (0.12 MPa) exceed what the valves follow without their rate limit."""
+    """Set-points [Pa], shape (periods, 2·joints): per joint a sine and a square wave of Δp
+    = p1 − p2 that keep the joint inside its range, and a square wave that raises the pair's
+    common pressure by 0.14 MPa and lowers it again: each edge moves both tubes more than
+    the valves follow without their rate limit (rate limit · time constant = 0.12 MPa), so
+    the ramps are exercised. The first common-mode edge comes at 0.5 s for joint 1, later
+    for the others."""
     t = np.arange(periods)[:, None] * PERIOD
     j = np.arange(joints)[None, :]
     dp = 1.0e5 * np.sin(t * (0.7 + 0.45 * j)) + 0.6e5 * np.sign(
         np.sin(2 * np.pi * t / (3.0 + 0.7 * j)))
-    pairs = np.stack([MEAN_PRESSURE + dp / 2, MEAN_PRESSURE - dp / 2], axis=2)
+    common = COMMON_STEP * (np.sin(2 * np.pi * (t + 1.5) / (4.0 + 0.9 * j)) < 0)
+    pairs = np.stack([MEAN_PRESSURE + common + dp / 2, MEAN_PRESSURE + common - dp / 2],
+                     axis=2)
     return quantise(pairs.reshape(periods, 2 * joints), SUPPLY, BITS)
 
 

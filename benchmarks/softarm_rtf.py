@@ -3,8 +3,9 @@
 For 1, 3 and 5 joints, 20 ms control period, everything on (valve dynamics with rate limit,
 11-bit quantisation, hysteresis, creep, encoder noise), driven through the PressureValve
 interface by a sine pressure programme, at the plant's defaults (RK67, 5 ms steps). Two
-baselines are measured in the same run: the previous default (RK44 at 1 ms, as accurate:
-``softarm_peer.py``) and the muscle law as a plain Python force callback.
+baselines are measured in the same run: the previous default (RK44 at 1 ms; both within
+5e-4 deg of a fine reference, ``softarm_peer.py``) and the muscle law as a plain Python
+force callback.
 
     python benchmarks/softarm_rtf.py            # full measurement
     python benchmarks/softarm_rtf.py --short    # seconds-long correctness run (CI)

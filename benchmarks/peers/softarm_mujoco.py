@@ -17,9 +17,9 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import math
+import os
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -50,11 +50,19 @@ def _compile_callback() -> ctypes.CDLL:
     include = Path(mujoco.__file__).parent / "include"
     source = SOURCE.read_bytes()
     digest = hashlib.sha256(source + mujoco.__version__.encode()).hexdigest()[:16]
-    library = Path(tempfile.gettempdir()) / f"handeye-softarm-force-{digest}.so"
+    cache = Path.home() / ".cache" / "handeye-hal"  # per user: never load another's library
+    cache.mkdir(mode=0o700, parents=True, exist_ok=True)
+    info = cache.stat()
+    if info.st_uid != os.getuid() or info.st_mode & 0o022:
+        raise RuntimeError(f"{cache} must belong to you and not be writable by others")
+    library = cache / f"softarm-force-{digest}.so"
     if not library.exists():
-        partial = library.with_suffix(f".{id(source)}.tmp")
-        subprocess.run([compiler, "-O2", "-shared", "-fPIC", f"-I{include}", str(SOURCE),
-                        "-o", str(partial), "-lm"], check=True, capture_output=True)
+        partial = library.with_suffix(f".{os.getpid()}.tmp")
+        built = subprocess.run([compiler, "-O2", "-shared", "-fPIC", f"-I{include}",
+                                str(SOURCE), "-o", str(partial), "-lm"],
+                               capture_output=True, text=True, check=False)
+        if built.returncode != 0:
+            raise RuntimeError(f"building {SOURCE.name} failed:\n{built.stderr}")
         partial.replace(library)  # atomic: concurrent builders never load a half-written file
     return ctypes.CDLL(str(library))
 

@@ -188,13 +188,24 @@ def test_symbolic_and_python_force_laws_agree():
     np.testing.assert_allclose(results[0], results[1], atol=1e-10)
 
 
-def test_one_ms_steps_match_a_fine_reference():
-    runs = []
-    for step in (1e-3, 1e-4):
-        plant = SoftArmPlant(joints=1, integration_step=step)
-        runs.append(settle(plant, [3.0e5, 1.4e5], 1.0))
+def test_symbolic_and_python_force_laws_agree_through_a_rate_limited_step():
+    # a 0.23 MPa jump per tube is more than the valves follow without their rate limit
+    results = []
+    for law in ("symbolic", "python"):
+        plant = SoftArmPlant(joints=1, force_law=law)
+        results.append(settle(plant, [4.5e5, 0.0], 0.1))
         plant.close()
-    np.testing.assert_allclose(runs[0], runs[1], atol=1e-5)  # rad
+    np.testing.assert_allclose(results[0], results[1], atol=1e-10)
+
+
+@pytest.mark.parametrize(("integrator", "step"), [("RK67", 5e-3), ("RK44", 1e-3)])
+def test_the_integrators_match_a_fine_reference(integrator, step):
+    runs = []
+    for h, method in ((step, integrator), (1e-4, "RK67")):
+        plant = SoftArmPlant(joints=3, integration_step=h, integrator=method)
+        runs.append(settle(plant, np.tile([3.0e5, 1.4e5], 3), 1.0))
+        plant.close()
+    np.testing.assert_allclose(runs[0], runs[1], atol=1e-6)  # rad
 
 
 def test_diverging_configuration_raises_not_hangs():
@@ -213,6 +224,8 @@ def test_bad_parameters_name_the_key():
         SoftArmPlant(payload=5.0)
     with pytest.raises(ConfigError, match="active_joints"):
         SoftArmPlant(active_joints=(0,))
+    with pytest.raises(ConfigError, match="integrator: must be one of"):
+        SoftArmPlant(integrator="RK45")
 
 
 def test_gripper_position_matches_a_product_of_rotation_matrices():

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from handeye_plants.softarm.rubber import RubberEffects
+from handeye_plants.softarm.valves import ValveSegment
 
 from ..conftest import REPO
 
@@ -16,7 +17,15 @@ pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc
 
 sys.path.insert(0, str(REPO / "benchmarks"))
 from peers.softarm_mujoco import MujocoArm  # noqa: E402
-from softarm_peer import PERIOD, drive, exudyn_arm, programme  # noqa: E402
+from softarm_peer import (  # noqa: E402
+    MEAN_PRESSURE,
+    PERIOD,
+    RATE_LIMIT,
+    TAU,
+    drive,
+    exudyn_arm,
+    programme,
+)
 
 
 def both(joints, setpoints, effects=None, step=1e-3):
@@ -40,8 +49,19 @@ def test_both_models_rest_at_the_same_static_equilibrium():
     np.testing.assert_allclose(b[-1], a[-1], atol=1e-9)
 
 
+def ramping_tubes(setpoints):
+    """How many (tube, period) pairs of the programme run into the valves' rate limit."""
+    p, count = np.full(setpoints.shape[1], MEAN_PRESSURE), 0
+    for target in setpoints:
+        segment = ValveSegment.plan(p, target, TAU, RATE_LIMIT)
+        count += int(np.sum(segment.t_ramp > 0))
+        p = segment.at(PERIOD)
+    return count
+
+
 def test_both_models_follow_the_same_transient():
-    setpoints = programme(5, round(0.5 / PERIOD))  # sines and rate-limited steps
+    setpoints = programme(5, round(2.0 / PERIOD))  # sines and steps
+    assert ramping_tubes(setpoints) >= 2  # the valves' ramps are part of it
     a, b = both(5, setpoints)
     assert np.max(np.abs(np.degrees(a))) > 2  # the arm moved
     np.testing.assert_allclose(b, a, atol=1e-9)  # rad, every period

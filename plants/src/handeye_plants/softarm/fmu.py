@@ -95,7 +95,7 @@ class SoftArmSlave(Fmi2Slave):
             "thermal_drift_rate": 0.0, "integration_step": 5e-3}
         self.inputs = {f"{c}.p_set": 2.2e5 for c in self.channels}
         tip = gripper_position(np.zeros(len(JOINTS)))
-        self._stale_joints = self._stale_gripper = False  # see _read_outputs
+        self._stale_joints = self._stale_gripper = False  # see _mark_outputs_stale
         self.outputs: dict[str, float] = {
             **{f"{j}.theta": 0.0 for j in self.joint_names},
             **{f"{j}.omega": 0.0 for j in self.joint_names},
@@ -160,7 +160,7 @@ class SoftArmSlave(Fmi2Slave):
             self.log(f"rejected parameters: {exc}", Fmi2Status.error)
             raise
         self.plant.devices.valves.activate()
-        self._read_outputs()
+        self._mark_outputs_stale()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.plant is None:
@@ -174,12 +174,15 @@ class SoftArmSlave(Fmi2Slave):
                 self.plant.step(step_size / steps)
         except HandeyeError as exc:
             self.log(f"t = {current_time:.6g} s: {exc}", Fmi2Status.error)
+            self._mark_outputs_stale()
+            self._refresh_outputs()  # the outputs show where the failed step stopped
             return False
-        self._read_outputs()
+        self._mark_outputs_stale()
         return True
 
     def terminate(self) -> None:
         if self.plant is not None:
+            self._refresh_outputs()  # the outputs stay readable after termination
             self.plant.close()
             self.plant = None
 
@@ -187,10 +190,14 @@ class SoftArmSlave(Fmi2Slave):
         # fmi2Reset replaces the Python slave without terminating it: release its plant
         self.terminate()
 
-    def _read_outputs(self) -> None:
-        """Mark the outputs stale: :meth:`_output` computes them when the importer first
-        asks, the gripper's forward kinematics only if it asks for the gripper."""
+    def _mark_outputs_stale(self) -> None:
+        """After the plant moved: :meth:`_output` computes the outputs when the importer
+        first asks, the gripper's forward kinematics only if it asks for the gripper."""
         self._stale_joints = self._stale_gripper = True
+
+    def _refresh_outputs(self) -> None:
+        """Compute every stale output now (before the plant goes away or is left mid-step)."""
+        self._output("gripper.x")
 
     def _output(self, name: str) -> float:
         if self.plant is not None and self._stale_joints:

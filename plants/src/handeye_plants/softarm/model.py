@@ -1,7 +1,8 @@
-"""The arm in exudyn: one kinematic tree, the muscle law as a user function, RK4 stepping.
+"""The arm in exudyn: one kinematic tree, the muscle law as a user function, Runge-Kutta.
 
-Modelling choices (measured in ``shared/design/exudyn-notes.md``): an
-``ObjectKinematicTree`` with minimal joint coordinates and explicit RK44 at a fixed step;
+Modelling choices (measured in ``shared/design/exudyn-notes.md`` and
+``docs/performance.md``): an ``ObjectKinematicTree`` with minimal joint coordinates and an
+explicit Runge-Kutta method at a fixed step (RK67 at 5 ms by default);
 the joint torques ``τ = r·(T1 − T2) − d·ω − (end stop)`` computed by an
 ``exudyn.symbolic`` user function evaluated in C++. Pressures follow the valve path of
 :class:`~handeye_plants.softarm.valves.ValveSegment` *inside* the user function, and the
@@ -9,14 +10,14 @@ slow rubber states enter as effective diameters, both as named symbolic variable
 per control period. Locked joints are not in the tree: the links they join are merged into
 one rigid body.
 
-A plain Python force callback with the same law is available (``force_law="python"``) as
-the benchmark's baseline.
+A plain Python force callback with the same law is available (``force_law="python"``,
+:mod:`handeye_plants.softarm.python_force`) as the benchmark's baseline.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import exudyn as _exudyn
@@ -31,6 +32,7 @@ from handeye_plants.softarm.parameters import (
     joint_positions,
     link_bodies,
 )
+from handeye_plants.softarm.python_force import python_force
 from handeye_plants.softarm.valves import ValveSegment
 
 __all__ = ["ArmModel"]
@@ -40,9 +42,9 @@ esym = exu.symbolic
 GRAVITY = 9.81
 _TUBE_FIELDS = 4
 INTEGRATORS = {"RK67": exu.DynamicSolverType.RK67, "RK44": exu.DynamicSolverType.RK44}
-"""Exudyn's fixed-step explicit integrators the arm offers. RK67 at 5 ms matches RK44 at
-1 ms (both within 1e-5 deg of a 0.05 ms reference over 20 s) at about twice the speed
-(benchmarks/softarm_peer.py)."""
+"""Exudyn's fixed-step explicit integrators the arm offers. RK67 at 5 ms and RK44 at 1 ms
+are both within 5e-4 deg of a 0.1 ms reference over 20 s (benchmarks/softarm_peer.py);
+RK67 at 5 ms runs 1.6-2.1x faster (benchmarks/softarm_rtf.py)."""
 END_STOP_MARGIN = math.radians(2.0)
 """The mechanical end stops sit this far beyond the nominal joint range [rad] (assumed)."""
 
@@ -116,7 +118,7 @@ class ArmModel:
             self._symbolic = self._symbolic_force()  # keep alive: it owns the expression tree
             self._mbs.SetObjectParameter(self._tree, "forceUserFunction", self._symbolic)
         elif force_law == "python":
-            self._mbs.SetObjectParameter(self._tree, "forceUserFunction", self._python_force())
+            self._mbs.SetObjectParameter(self._tree, "forceUserFunction", python_force(self))
         else:
             raise ValueError(f"force_law must be 'symbolic' or 'python', got {force_law!r}")
         self._mbs.Assemble()
@@ -223,35 +225,6 @@ class ArmModel:
         self._recorded = (t, item, q, q_t, torques)  # the expression tree must stay alive
         return function
 
-    def _python_force(self) -> Callable[..., list[float]]:
-        """The same torques as :meth:`_symbolic_force`, as a Python callback."""
-        law, n = self.law, self.n
-        ratio = (self.radius / self.tube_length).tolist()
-        radius = self.radius.tolist()
-        limit = (self.half_range + END_STOP_MARGIN).tolist()
-        damping, stop_k = self.damping.tolist(), self.stop_stiffness.tolist()
-        w_low, w_mid = 1.0 - law.eps_max, 1.0 - law.eps0
-        inputs = self._inputs
-
-        def force(mbs: Any, t: float, itemNumber: int, q: Any, q_t: Any) -> list[float]:
-            s = t - self._t0
-            out = []
-            for i in range(n):
-                x = ratio[i] * q[i]
-                tension = []
-                for k, w in ((2 * i, w_mid - x), (2 * i + 1, w_mid + x)):
-                    target, delta, t_ramp, rate = inputs[k]
-                    scale = (target + delta * math.exp(min((t_ramp - s) * self._inv_tau, 0.0))
-                             + rate * min(s - t_ramp, 0.0))
-                    w = min(max(w, w_low), 1.0)
-                    tension.append(scale * (law.a * w * w - law.b))
-                stop = max(q[i] - limit[i], 0.0) + min(q[i] + limit[i], 0.0)
-                out.append(radius[i] * (tension[0] - tension[1]) - damping[i] * q_t[i]
-                           - stop_k[i] * stop)
-            return out
-
-        return force
-
     @staticmethod
     def _solver_settings(step: float, solver: Any) -> Any:
         ss = exu.SimulationSettings()
@@ -287,7 +260,7 @@ class ArmModel:
             v["inv_tau"].SetValue(self._inv_tau)
         values = inputs.ravel().tolist()
         for real, value, sent in zip(self._input_reals, values, self._sent, strict=True):
-            if value != sent:  # a symbolic SetValue costs about 0.4 us; most inputs repeat
+            if value != sent:  # a SetValue costs about 0.4 us; t_ramp and R mostly repeat
                 real.SetValue(value)
         self._sent = values
 

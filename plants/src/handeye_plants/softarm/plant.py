@@ -79,9 +79,9 @@ class SoftArmPlant(Plant):
         Integration step [s]; a ``step(dt)`` that is not a multiple of it ends with a shorter
         step.
     integrator : "RK67" or "RK44"
-        Exudyn's explicit Runge-Kutta method: order 6 at the default 5 ms step is as accurate
-        as order 4 at 1 ms (1e-5 deg of a fine reference over 20 s) and twice as fast
-        (``benchmarks/softarm_peer.py``).
+        Exudyn's explicit Runge-Kutta method: order 6 at the default 5 ms step and order 4 at
+        1 ms are both within 5e-4 deg of a fine reference over 20 s (``softarm_peer.py``);
+        the first runs 1.6-2.1x faster (``benchmarks/softarm_rtf.py``).
     force_law : "symbolic" or "python"
         The muscle law as an exudyn symbolic user function (fast) or a Python callback (the
         benchmark's baseline); both give the same results.
