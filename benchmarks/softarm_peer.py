@@ -12,7 +12,7 @@ ms) the benchmark measures the largest joint-angle error over 20 s against a ref
 exudyn/MuJoCo, for 1, 3 and 5 joints, beside the plant itself at its defaults with every
 effect and its devices (``SoftArmPlant``, as ``softarm_rtf.py`` runs it).
 
-    python benchmarks/softarm_peer.py                 # full measurement (about 3 min)
+    python benchmarks/softarm_peer.py                 # full measurement (about 4 min)
     python benchmarks/softarm_peer.py --plot docs/img/softarm-peer.png
     python benchmarks/softarm_peer.py --json          # figures as JSON
     python benchmarks/softarm_peer.py --short         # seconds-long correctness run (CI)
