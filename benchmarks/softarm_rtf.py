@@ -40,16 +40,22 @@ def real_time_factor(joints: int, seconds: float, repeats: int, **options: str |
     with valves, robot:
         for _ in range(repeats):
             plant.reset(1)
-            ticks = round(seconds / PERIOD)
-            start = time.perf_counter()
-            for i in range(ticks):
-                dp = 1.5e5 * math.sin(i * PERIOD)
-                valves.set_pressures(np.tile([2.2e5 + dp / 2, 2.2e5 - dp / 2], joints))
-                robot.read_state()
-                plant.step(PERIOD)
-            best = max(best, ticks * PERIOD / (time.perf_counter() - start))
+            best = max(best, seconds / drive_sine(plant, joints, round(seconds / PERIOD)))
     plant.close()
     return best
+
+
+def drive_sine(plant: SoftArmPlant, joints: int, ticks: int) -> float:
+    """The sine pressure programme through the devices for ``ticks`` periods; wall time [s]."""
+    valves, robot = plant.devices.valves, plant.devices.robot
+    assert valves is not None and robot is not None
+    start = time.perf_counter()
+    for i in range(ticks):
+        dp = 1.5e5 * math.sin(i * PERIOD)
+        valves.set_pressures(np.tile([2.2e5 + dp / 2, 2.2e5 - dp / 2], joints))
+        robot.read_state()
+        plant.step(PERIOD)
+    return time.perf_counter() - start
 
 
 def period_profile(joints: int, seconds: float) -> dict[str, float]:
@@ -93,13 +99,7 @@ def period_profile(joints: int, seconds: float) -> dict[str, float]:
             stack.enter_context(mock.patch.object(cls, attribute,
                                                   timed(name, getattr(cls, attribute))))
         with valves, robot:
-            start = time.perf_counter()
-            for i in range(ticks):
-                dp = 1.5e5 * math.sin(i * PERIOD)
-                valves.set_pressures(np.tile([2.2e5 + dp / 2, 2.2e5 - dp / 2], joints))
-                robot.read_state()
-                plant.step(PERIOD)
-            total = time.perf_counter() - start
+            total = drive_sine(plant, joints, ticks)
     plant.close()
     spent["rest of step() and the loop"] = total - sum(spent.values())
     return {name: round(value / ticks * 1e6, 1) for name, value in spent.items()}
