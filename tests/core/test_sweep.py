@@ -101,8 +101,9 @@ def test_a_sweep_runs_on_the_embedded_cluster_records_failures_and_resumes(tmp_p
 
 @pytest.mark.slow
 def test_a_killed_worker_loses_no_finished_run_and_the_sweep_completes(tmp_path):
-    # runs of about two seconds each, two at a time: the kill hits one in the middle
-    spec = load_sweep(sweep_file(tmp_path, 'seeds = [1, 2, 3, 4]\n[set]\n"duration" = 40.0\n'
+    # runs of about two seconds each (the SoftArm PID at ~100x real time), two at a time:
+    # the kill hits one in the middle
+    spec = load_sweep(sweep_file(tmp_path, 'seeds = [1, 2, 3, 4]\n[set]\n"duration" = 200.0\n'
                                            '"recording.plots" = false\n'),
                       out=tmp_path / "out")
     finished = []
