@@ -1,6 +1,7 @@
 """Run a sweep's points on Dask: an embedded local cluster, or any existing one.
 
-Every point runs :func:`run_point` in a worker process and becomes an ordinary run
+Every point runs :func:`run_point` on a worker, which runs it in a single-threaded
+process of its own (:mod:`handeye_hal.sweep.runner`), and becomes an ordinary run
 directory under ``<out>/runs/``. A point that already has a completed run with the same
 configuration hash is skipped, so a sweep can be resumed, and run again without doing any
 work. A point that fails is recorded with its error and the sweep goes on; a point whose
@@ -18,6 +19,7 @@ import json
 import logging
 import os
 import shutil
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -26,7 +28,8 @@ from typing import Any
 from handeye_hal.errors import ConfigError, HandeyeError, MissingDependencyError
 from handeye_hal.sweep.spec import Point, SweepSpec
 
-__all__ = ["map_tasks", "point_status", "run_point", "run_sweep", "sweep_client"]
+__all__ = ["execute_point", "map_tasks", "point_status", "run_point", "run_sweep",
+           "sweep_client"]
 
 log = logging.getLogger(__name__)
 
@@ -110,9 +113,29 @@ def _set_aside(directory: Path) -> None:
             return
 
 
+_runners = threading.local()
+
+
 def run_point(scenario: str, overrides: Sequence[str], seed: int, directory: str,
               config_hash: str) -> dict[str, Any]:
-    """Run one point (in a worker); return its row: status, metrics, wall time, error."""
+    """Run one point (a Dask task); return its row: status, metrics, wall time, error.
+
+    The point runs in this worker thread's run process (:mod:`handeye_hal.sweep.runner`),
+    away from the worker's own threads.
+    """
+    from handeye_hal.sweep.runner import PointRunner
+
+    if not hasattr(_runners, "runner"):
+        _runners.runner = PointRunner()
+    row: dict[str, Any] = _runners.runner.run({
+        "scenario": scenario, "overrides": list(overrides), "seed": seed,
+        "directory": directory, "config_hash": config_hash})
+    return row
+
+
+def execute_point(scenario: str, overrides: Sequence[str], seed: int, directory: str,
+                  config_hash: str) -> dict[str, Any]:
+    """Run one point in this process; return its row: status, metrics, wall time, error."""
     from handeye_hal.runner import run_scenario
     from handeye_hal.scenario import load_scenario
 
@@ -192,6 +215,14 @@ def _run_pending(spec: SweepSpec, points: list[Point], pending: list[int],
             if on_result is not None:
                 on_result(points[i], rows[i])
             bar.update(1)
+    except KeyboardInterrupt:  # Ctrl-C: no new point starts, running ones stop and say so
+        from handeye_hal.sweep.runner import stop_points
+
+        with contextlib.suppress(Exception):  # a worker that is gone has nothing running
+            client.run(stop_points, str((spec.out / "runs").resolve()) + os.sep)
+            # a point caught still starting up misses the signal; it ends with its worker
+            distributed.wait(list(futures), timeout=30)
+        raise
     finally:
         bar.close()
 

@@ -162,3 +162,25 @@ def test_a_sweep_runs_on_a_separately_started_scheduler_and_worker(tmp_path):
             if process is not None:
                 process.terminate()
                 process.wait(timeout=30)
+
+
+def test_ctrl_c_stops_a_sweep_its_running_points_say_interrupted_and_none_starts(tmp_path):
+    path = sweep_file(tmp_path, 'seeds = [1, 2, 3]\n[set]\n"duration" = 36000.0\n')
+    out = tmp_path / "out"
+    sweep = subprocess.Popen([sys.executable, "-m", "handeye_hal.cli", "sweep", str(path),
+                              "--out", str(out), "--workers", "2", "--no-progress"],
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(list(out.glob("runs/*/log.csv"))) < 2:  # both workers are in a run
+            assert sweep.poll() is None and time.monotonic() < deadline, "no run started"
+            time.sleep(0.1)
+        time.sleep(2.0)
+        sweep.send_signal(signal.SIGINT)
+        output, _ = sweep.communicate(timeout=60)
+    finally:
+        sweep.kill()
+    assert sweep.returncode == 130, output
+    assert "handeye: interrupted" in output
+    statuses = [json.loads(m.read_text())["status"] for m in out.glob("runs/*/manifest.json")]
+    assert statuses == ["interrupted", "interrupted"]  # the third point never started
