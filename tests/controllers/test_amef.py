@@ -94,6 +94,25 @@ def test_size_network_from_the_cli(tmp_path, capsys):
     assert "answer" in capsys.readouterr().out
 
 
+def test_size_network_on_a_dask_cluster_gives_the_same_grid(tmp_path, capsys):
+    pytest.importorskip("distributed")
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, (300, 2))
+    np.savez(tmp_path / "samples.npz", x=x, y=np.sin(2 * x[:, :1]) + x[:, 1:] ** 2)
+    grids = []
+    for extra, out in (([], "here"), (["--dask", "--workers", "2"], "dask")):
+        code = main(["size-network", str(tmp_path / "samples.npz"), "--accuracy", "0.1",
+                     "--hidden", "2,3,4", "--sizes", "20,40,80", "--repeats", "2",
+                     "--validation", "100", "--evaluations", "60",
+                     "--out", str(tmp_path / out), *extra])
+        assert code == 0
+        grids.append(json.loads((tmp_path / out / "sizing.json").read_text())["grid"])
+    assert grids[0] == grids[1]  # each training's samples and start are drawn up front
+    assert main(["size-network", str(tmp_path / "samples.npz"), "--accuracy", "0.1",
+                 "--workers", "2"]) == 2
+    assert "--scheduler and --workers go with --dask" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("content, message", [
     ({"x": np.zeros((10, 2))}, "has no ['y']"),
     ({"x": np.zeros((10, 2)), "y": np.zeros((9, 1))}, "10 inputs but 9 outputs"),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 from pathlib import Path
@@ -55,6 +56,14 @@ def register_size_network(subparsers: Any) -> None:
     size.add_argument("--learner", type=int, default=0,
                       help="which learner's samples of a learned state (default 0)")
     size.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    size.add_argument("--dask", action="store_true",
+                      help="train the grid's networks on a Dask cluster (extra "
+                           "handeye-hal[sweep]): an embedded one, or --scheduler's")
+    size.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                      help="with --dask: an existing Dask scheduler")
+    size.add_argument("--workers", type=int,
+                      help="with --dask: worker processes of the embedded cluster "
+                           "(default: one per core)")
     size.add_argument("--out", type=Path, default=Path("sizing"),
                       help="directory for sizing.json and the plots (default ./sizing)")
     size.set_defaults(func=_size_network)
@@ -63,7 +72,12 @@ def register_size_network(subparsers: Any) -> None:
 def _size_network(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from handeye_controllers.learning.sizing import load_samples, plot_sizing, size_network
+    from handeye_controllers.learning.sizing import (
+        load_samples,
+        on_cluster,
+        plot_sizing,
+        size_network,
+    )
 
     if args.repeats < 1 or args.validation < 1 or args.evaluations < 1:
         raise ConfigError("--repeats, --validation and --evaluations must be at least 1")
@@ -75,12 +89,21 @@ def _size_network(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise ConfigError(f"--out {str(out)!r}: cannot create it ({exc.strerror or exc})") \
             from exc
-    total = len(args.hidden) * len(args.sizes) * args.repeats
-    with tqdm(total=total, desc="networks", unit="net", leave=False) as bar:
-        summary, grid, models = size_network(
-            x, y, accuracy=args.accuracy, seed=args.seed, hidden=args.hidden,
-            samples=args.sizes, repeats=args.repeats, validation=args.validation,
-            evaluations=args.evaluations, error_scale=scale, progress=bar.update)
+    if (args.scheduler or args.workers) and not args.dask:
+        raise ConfigError("--scheduler and --workers go with --dask")
+    sizing = functools.partial(
+        size_network, x, y, accuracy=args.accuracy, seed=args.seed, hidden=args.hidden,
+        samples=args.sizes, repeats=args.repeats, validation=args.validation,
+        evaluations=args.evaluations, error_scale=scale)
+    if args.dask:
+        from handeye_hal.sweep.engine import sweep_client
+
+        with sweep_client(args.scheduler, args.workers) as client:
+            summary, grid, models = sizing(run_all=on_cluster(client))
+    else:
+        total = len(args.hidden) * len(args.sizes) * args.repeats
+        with tqdm(total=total, desc="networks", unit="net", leave=False) as bar:
+            summary, grid, models = sizing(progress=bar.update)
     summary["samples_from"] = str(Path(args.samples).resolve())
     (out / "sizing.json").write_text(json.dumps(summary, indent=2) + "\n")
     plots = plot_sizing(summary, grid, models, out)

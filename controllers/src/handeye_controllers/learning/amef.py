@@ -22,10 +22,10 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from scipy.optimize import brentq
@@ -33,9 +33,11 @@ from scipy.optimize import brentq
 from handeye_hal.arrays import FloatArray
 
 __all__ = ["AmefModel", "SizingGrid", "choose_orders", "fit_amef", "minimal_resources",
-           "size_grid"]
+           "size_grid", "train_network"]
 
 Form = Literal["power", "sqrt"]
+TrainAll = Callable[[Callable[..., Any], Sequence[tuple[Any, ...]]], list[Any]]
+"""Runs a function over argument tuples and returns the results in order."""
 
 
 def _terms(pmin: int, pmax: int) -> list[tuple[int, int]]:
@@ -178,45 +180,62 @@ class SizingGrid:
 def size_grid(x: FloatArray, y: FloatArray, rng: np.random.Generator, *,
               hidden: tuple[int, ...], samples: tuple[int, ...], repeats: int,
               validation: int, evaluations: int = 300,
-              progress: Callable[[], object] | None = None) -> SizingGrid:
+              progress: Callable[[], object] | None = None,
+              run_all: TrainAll | None = None) -> SizingGrid:
     """Train a network for every (κ, N) and repeat: N random samples to learn from (Polak-
     Ribière CG, ``evaluations`` error evaluations), ``validation`` others to test on;
     inputs and outputs standardised on the learning samples. ``progress()`` is called
-    after every network trained."""
+    after every network trained.
+
+    Every training's samples and initial weights are drawn from ``rng`` first, in a fixed
+    order, so the grid is the same however the trainings run: here one after another, or
+    through ``run_all(train_network, items)`` (e.g. the sweep engine's ``map_tasks`` on a
+    Dask cluster), which returns ``[train_network(*item) for item in items]``.
+    """
     from handeye_controllers.learning.network import Network
-    from handeye_controllers.learning.optimizers import minimize
 
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     if max(samples) + validation > len(x):
         raise ValueError(f"{len(x)} samples: too few for N = {max(samples)} plus "
                          f"{validation} to validate on")
-    shape = (len(hidden), len(samples))
-    learn, test, test_sd = np.zeros(shape), np.zeros(shape), np.zeros(shape)
-    for a, k in enumerate(hidden):
+    items = []
+    for k in hidden:
         net = Network(x.shape[1], k, y.shape[1])
-        for b, n in enumerate(samples):
-            runs_learn, runs_test = [], []
+        for n in samples:
             for _ in range(repeats):
                 order = rng.permutation(len(x))
-                tr, va = order[:n], order[n:n + validation]
-                mx, sx = x[tr].mean(0), x[tr].std(0) + 1e-12
-                my, sy = y[tr].mean(0), y[tr].std(0) + 1e-12
-                xs, ys = (x[tr] - mx) / sx, (y[tr] - my) / sy
-                fun = partial(net.error_and_gradient, x=xs, y=ys)
-                result = minimize(fun, net.initial_weights(rng), "cg",
-                                  max_evaluations=evaluations)
-                w = result.weights
+                items.append((x, y, k, order[:n], order[n:n + validation],
+                              net.initial_weights(rng), evaluations))
+    if run_all is None:
+        results = []
+        for item in items:
+            results.append(train_network(*item))
+            if progress is not None:
+                progress()
+    else:
+        results = run_all(train_network, items)
+    errors = np.array(results, dtype=float).reshape(len(hidden), len(samples), repeats, 2)
+    return SizingGrid(np.array(hidden, float), np.array(samples, float),
+                      errors[..., 0].mean(axis=2), errors[..., 1].mean(axis=2),
+                      errors[..., 1].std(axis=2))
 
-                def rms(rows: np.ndarray, w: FloatArray = w, net: Network = net,
-                        mx: FloatArray = mx, sx: FloatArray = sx, my: FloatArray = my,
-                        sy: FloatArray = sy) -> float:
-                    predicted = net.forward(w, (x[rows] - mx) / sx) * sy + my
-                    return float(np.sqrt(np.mean((predicted - y[rows]) ** 2)))
 
-                runs_learn.append(rms(tr))
-                runs_test.append(rms(va))
-                if progress is not None:
-                    progress()
-            learn[a, b], test[a, b] = np.mean(runs_learn), np.mean(runs_test)
-            test_sd[a, b] = np.std(runs_test)
-    return SizingGrid(np.array(hidden, float), np.array(samples, float), learn, test, test_sd)
+def train_network(x: FloatArray, y: FloatArray, hidden: int, learn: np.ndarray,
+                  test: np.ndarray, initial: FloatArray, evaluations: int
+                  ) -> tuple[float, float]:
+    """RMS output errors (learning, test) of a network of ``hidden`` units trained on the
+    rows ``learn`` of (x, y) from ``initial`` weights, tested on the rows ``test``."""
+    from handeye_controllers.learning.network import Network
+    from handeye_controllers.learning.optimizers import minimize
+
+    net = Network(x.shape[1], hidden, y.shape[1])
+    mx, sx = x[learn].mean(0), x[learn].std(0) + 1e-12
+    my, sy = y[learn].mean(0), y[learn].std(0) + 1e-12
+    fun = partial(net.error_and_gradient, x=(x[learn] - mx) / sx, y=(y[learn] - my) / sy)
+    w = minimize(fun, initial, "cg", max_evaluations=evaluations).weights
+
+    def rms(rows: np.ndarray) -> float:
+        predicted = net.forward(w, (x[rows] - mx) / sx) * sy + my
+        return float(np.sqrt(np.mean((predicted - y[rows]) ** 2)))
+
+    return rms(learn), rms(test)

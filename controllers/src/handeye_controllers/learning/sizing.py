@@ -10,7 +10,7 @@ cheapest network of the wanted accuracy from the better-fitting form.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +21,7 @@ from handeye_controllers.learning.amef import (
     AmefModel,
     Form,
     SizingGrid,
+    TrainAll,
     choose_orders,
     minimal_resources,
     size_grid,
@@ -30,7 +31,7 @@ from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
 from handeye_hal.plotting import save_figure
 
-__all__ = ["load_samples", "plot_sizing", "size_network"]
+__all__ = ["load_samples", "on_cluster", "plot_sizing", "size_network"]
 
 FORMS: tuple[Form, ...] = ("power", "sqrt")
 
@@ -89,16 +90,33 @@ def _fit_summary(model: AmefModel, scores: dict[tuple[int, int], float], accurac
     }
 
 
+def on_cluster(client: Any, progress: bool = True) -> TrainAll:
+    """Trainings on the Dask cluster of ``client`` through the sweep engine's ``map_tasks``;
+    the sample set, the same in every training, goes to each worker once."""
+    from handeye_hal.sweep.engine import map_tasks
+
+    def run_all(function: Callable[..., Any], items: Sequence[tuple[Any, ...]]) -> list[Any]:
+        if not items:
+            return []
+        x, y = client.scatter([items[0][0], items[0][1]], broadcast=True)
+        shared = [(x, y, *item[2:]) for item in items]
+        return map_tasks(function, shared, client, progress=progress, desc="networks")
+
+    return run_all
+
+
 def size_network(x: FloatArray, y: FloatArray, *, accuracy: float, seed: int,
                  hidden: tuple[int, ...], samples: tuple[int, ...], repeats: int,
                  validation: int, evaluations: int = 300, error_scale: float = 1.0,
-                 progress: Callable[[], object] | None = None
+                 progress: Callable[[], object] | None = None,
+                 run_all: TrainAll | None = None
                  ) -> tuple[dict[str, Any], SizingGrid, dict[str, AmefModel]]:
     """The sizing of a network for samples (x, y).
 
     Errors are RMS output errors times ``error_scale`` (e.g. 180/π to read radians in
     degrees); ``accuracy`` is the wanted ε0 in those units. Returns a JSON-ready summary,
-    the grid of errors and the fitted model of each form.
+    the grid of errors and the fitted model of each form. ``run_all`` runs the trainings
+    elsewhere (:func:`on_cluster`); the grid is the same either way.
     """
     if not (math.isfinite(accuracy) and accuracy > 0):
         raise ConfigError(f"accuracy {accuracy}: expected a positive, finite error")
@@ -111,7 +129,7 @@ def size_network(x: FloatArray, y: FloatArray, *, accuracy: float, seed: int,
     try:
         grid = size_grid(x, y, np.random.default_rng(seed), hidden=hidden, samples=samples,
                          repeats=repeats, validation=validation, evaluations=evaluations,
-                         progress=progress)
+                         progress=progress, run_all=run_all)
     except ValueError as exc:
         raise ConfigError(str(exc)) from exc
     grid = SizingGrid(grid.hidden, grid.samples, grid.learning * error_scale,
