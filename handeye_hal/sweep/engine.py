@@ -21,6 +21,7 @@ import os
 import shutil
 import threading
 import time
+import uuid
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -117,7 +118,7 @@ _runners = threading.local()
 
 
 def run_point(scenario: str, overrides: Sequence[str], seed: int, directory: str,
-              config_hash: str) -> dict[str, Any]:
+              config_hash: str, sweep: str = "") -> dict[str, Any]:
     """Run one point (a Dask task); return its row: status, metrics, wall time, error.
 
     The point runs in this worker thread's run process (:mod:`handeye_hal.sweep.runner`),
@@ -129,7 +130,7 @@ def run_point(scenario: str, overrides: Sequence[str], seed: int, directory: str
         _runners.runner = PointRunner()
     row: dict[str, Any] = _runners.runner.run({
         "scenario": scenario, "overrides": list(overrides), "seed": seed,
-        "directory": directory, "config_hash": config_hash})
+        "directory": directory, "config_hash": config_hash, "sweep": sweep})
     return row
 
 
@@ -194,12 +195,13 @@ def _run_pending(spec: SweepSpec, points: list[Point], pending: list[int],
     from tqdm import tqdm
 
     distributed = _distributed()
+    sweep_id = uuid.uuid4().hex  # Ctrl-C stops this invocation's points, not a later one's
     futures = {}
     for i in pending:
         point = points[i]
         directory = (spec.out / "runs" / point.name).resolve()
         future = client.submit(run_point, str(spec.scenario), list(point.overrides),
-                               point.seed, str(directory), point.config_hash,
+                               point.seed, str(directory), point.config_hash, sweep_id,
                                key=f"handeye-{point.name}", pure=False, retries=1)
         futures[future] = i
     bar = tqdm(total=len(points), initial=len(points) - len(pending), desc=spec.out.name,
@@ -219,7 +221,7 @@ def _run_pending(spec: SweepSpec, points: list[Point], pending: list[int],
         from handeye_hal.sweep.runner import stop_points
 
         with contextlib.suppress(Exception):  # a worker that is gone has nothing running
-            client.run(stop_points, str((spec.out / "runs").resolve()) + os.sep)
+            client.run(stop_points, sweep_id)
             # a point caught still starting up misses the signal; it ends with its worker
             distributed.wait(list(futures), timeout=30)
         raise

@@ -25,13 +25,12 @@ import signal
 import subprocess
 import sys
 import threading
-import weakref
 from typing import IO, Any
 
 __all__ = ["PointRunner", "main", "stop_points"]
 
-_runners: weakref.WeakSet[PointRunner] = weakref.WeakSet()
-_stopped: set[str] = set()  # directory prefixes of interrupted sweeps
+_runners: list[PointRunner] = []
+_stopped: set[str] = set()  # the ids of interrupted sweeps
 
 
 class PointRunner:
@@ -41,8 +40,8 @@ class PointRunner:
     def __init__(self) -> None:
         self._process: subprocess.Popen[bytes] | None = None
         self.current: str | None = None
-        """The directory of the point running now."""
-        _runners.add(self)
+        """The id of the sweep whose point runs now."""
+        _runners.append(self)
         atexit.register(self.close)
 
     @property
@@ -52,9 +51,10 @@ class PointRunner:
 
     def run(self, request: dict[str, Any]) -> dict[str, Any]:
         """Run one point in the run process; its row (status, metrics, wall time, error)."""
-        if any(request["directory"].startswith(prefix) for prefix in _stopped):
+        sweep = request.get("sweep", "")
+        if sweep in _stopped:
             return {"status": "not run", "metrics": {}, "error": "the sweep was interrupted"}
-        self.current = request["directory"]
+        self.current = sweep
         try:
             return self._run(request)
         finally:
@@ -97,15 +97,15 @@ class PointRunner:
             process.wait()
 
 
-def stop_points(prefix: str) -> int:
-    """Ctrl-C for the points under directory ``prefix`` (one sweep's) in this worker
-    process: a running one stops after its current tick and records itself as
-    interrupted, one not yet started does not start. Returns how many were running."""
-    _stopped.add(prefix)
+def stop_points(sweep: str) -> int:
+    """Ctrl-C for the points of the sweep ``sweep`` (its id) in this worker process: a
+    running one stops after its current tick and records itself as interrupted, one not
+    yet started does not start. Returns how many were running."""
+    _stopped.add(sweep)
     signalled = 0
     for runner in list(_runners):
         pid, current = runner.pid, runner.current
-        if pid is not None and current is not None and current.startswith(prefix):
+        if pid is not None and current == sweep:
             try:
                 os.kill(pid, signal.SIGINT)
                 signalled += 1

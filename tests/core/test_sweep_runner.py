@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from handeye_hal.sweep.runner import PointRunner
+from handeye_hal.sweep.runner import PointRunner, stop_points
 
 from ..conftest import SCENARIOS
 
@@ -97,3 +97,15 @@ def test_the_run_process_exits_at_once_when_its_worker_dies(tmp_path):
         worker.stdout.close()
     manifest = json.loads((tmp_path / "p" / "manifest.json").read_text())
     assert manifest["status"] == "running"  # cut off, its directory kept for the retry
+
+
+def test_a_stopped_sweep_runs_no_more_points_and_a_later_sweep_still_does(tmp_path):
+    runner = PointRunner()
+    stop_points("interrupted-sweep")
+    try:
+        refused = runner.run({**request(tmp_path, "a", 0.5), "sweep": "interrupted-sweep"})
+        later = runner.run({**request(tmp_path, "b", 0.5), "sweep": "next-sweep"})
+    finally:
+        runner.close()
+    assert refused["status"] == "not run" and not (tmp_path / "a").exists()
+    assert later["status"] == "completed"
