@@ -110,8 +110,15 @@ def test_a_killed_worker_loses_no_finished_run_and_the_sweep_completes(tmp_path)
     with sweep_client(workers=2) as client:
         pids = list(client.run(os.getpid).values())
 
+        def running():
+            count = 0
+            for manifest in (tmp_path / "out" / "runs").glob("*/manifest.json"):
+                with contextlib.suppress(OSError, ValueError):
+                    count += json.loads(manifest.read_text())["status"] == "running"
+            return count
+
         def kill_one_after_the_first_run():
-            while not finished:
+            while not finished or running() < 2:  # both workers in the middle of a run
                 time.sleep(0.05)
             os.kill(pids[0], signal.SIGKILL)  # a worker dies in the middle of its next run
 
