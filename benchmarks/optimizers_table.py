@@ -7,7 +7,7 @@ starts from the same random weights in each trial.
 
     python benchmarks/optimizers_table.py                 # 100 trials per cell
     python benchmarks/optimizers_table.py --trials 10000 --dask   # the thesis's count,
-                                                          # on every core (about an hour)
+                                                          # on every core (≈ 1 h 40 min on 2 cores)
     python benchmarks/optimizers_table.py --short         # CI: a few trials
 
 With ``--dask`` the trials run in chunks on the sweep engine's cluster (an embedded
