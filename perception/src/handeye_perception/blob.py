@@ -52,13 +52,18 @@ class BlobPerceiver(Perceiver):
         Frames whose prediction errors (found − expected) set the Gaussian table's spread.
     window_draws : int
         Pixel offsets drawn for the Gaussian table.
+    moments : "binary" or "grey"
+        Moments of the thresholded mask, or grey-level moments with sub-pixel edges
+        (:func:`~handeye_perception.moments.find_blob`'s ``grey``; for measuring depth
+        from the area's change, e.g. the time-to-contact controller).
     """
 
     attends = True
 
     def __init__(self, *, threshold: int = 128, channel: int | None = None,
                  search: Literal["whole", "square", "gaussian"] = "whole", window: int = 40,
-                 window_frames: int = 50, window_draws: int = 600) -> None:
+                 window_frames: int = 50, window_draws: int = 600,
+                 moments: Literal["binary", "grey"] = "binary") -> None:
         if not 0 <= threshold < 255:
             raise ConfigError(f"must be in [0, 255), got {threshold}", path="threshold")
         if channel is not None and channel not in (0, 1, 2):
@@ -67,7 +72,10 @@ class BlobPerceiver(Perceiver):
                                 ("window_draws", window_draws, 1)):
             if value < low:
                 raise ConfigError(f"must be >= {low}, got {value}", path=key)
+        if moments not in ("binary", "grey"):
+            raise ConfigError(f"expected 'binary' or 'grey', got {moments!r}", path="moments")
         self.threshold, self.channel, self.search = threshold, channel, search
+        self.grey = moments == "grey"
         self.window, self.window_frames, self.window_draws = window, window_frames, window_draws
 
     def reset(self, camera: CameraIntrinsics, rng: np.random.Generator) -> None:
@@ -104,10 +112,12 @@ class BlobPerceiver(Perceiver):
             examined = self._gaussian.pixels
         elif expected is not None:
             blob = find_blob(frame, threshold=self.threshold, channel=self.channel,
-                             window=(float(expected[0]), float(expected[1]), self.window))
+                             window=(float(expected[0]), float(expected[1]), self.window),
+                             grey=self.grey)
             examined = (2 * self.window) ** 2
         if not blob.visible:  # lost, or nothing expected: the whole frame
-            blob = find_blob(frame, threshold=self.threshold, channel=self.channel)
+            blob = find_blob(frame, threshold=self.threshold, channel=self.channel,
+                             grey=self.grey)
             examined += whole
         if self.search == "gaussian" and self._gaussian is None and blob.visible and \
                 expected is not None:
