@@ -528,3 +528,35 @@ def test_constant_altitude_robot_keeps_the_hand_height():
                 plant.step(0.04)
             assert plant.tool_pose()[2, 3] == pytest.approx(0.35, abs=1e-6)
     plant.close()
+
+
+def test_exact_coverage_renders_the_disc_area_smoothly():
+    """With exact coverage the grey-level area follows the projected disc to a few
+    hundredths of a per cent from frame to frame; OpenCV's anti-aliased fill does not."""
+    plain = dict(tilt=False, offset=False, distortion=False, noise=False)
+    rng = np.random.default_rng(0)
+
+    def relative_errors(exact: bool) -> np.ndarray:
+        effects = lens.LensEffects(**plain, exact_coverage=exact)
+        errors = []
+        for k in range(40):  # the camera sinks 0.3 mm and slides 0.2 mm per frame
+            pose = np.eye(4)
+            pose[:3, :3] = np.diag([1.0, -1.0, -1.0])  # looking down
+            pose[:3, 3] = [0.7 + 0.0002 * k, 0.0, 0.2 - 0.0003 * k]
+            image = lens.render(pose, np.array([0.7, 0.0]), 0.01, effects, rng)
+            area = find_blob(Frame(t=0.0, image=image, sequence=k), grey=True).area
+            errors.append(area / (math.pi * (lens.FOCAL * 0.01 / pose[2, 3])**2) - 1)
+        return np.array(errors)
+
+    exact, antialiased = relative_errors(True), relative_errors(False)
+    assert np.std(np.diff(exact, 2)) < 1e-3 < np.std(np.diff(antialiased, 2))
+    assert abs(np.mean(exact)) < 0.005  # the 96-gon's area, within its blur and 8 bits
+
+
+def test_a_rim_projected_to_nan_draws_nothing():
+    effects = lens.LensEffects(noise=False, exact_coverage=True)
+    pose = np.eye(4)
+    pose[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    pose[:3, 3] = [0.7, 0.0, np.nan]
+    image = lens.render(pose, np.array([0.7, 0.0]), 0.01, effects, np.random.default_rng(0))
+    assert image.max() == image.min()

@@ -5,7 +5,11 @@ the table) is drawn with OpenCV into a real image, with the lens effects of sect
 each of which can be switched off: the image plane tilted by 5°, the optical centre
 offset by (46, 30) px, radial distortion ``r_d = r(1 + k1 r² + k2 r⁴)`` (r in px,
 k1 = 6.24e-7, k2 = −4.97e-13), blur of the edge (Gaussian), discretisation into pixels,
-and stochastic position noise σx ≈ 0.010·√A, σy ≈ 0.016·√A px.
+and stochastic position noise σx ≈ 0.010·√A, σy ≈ 0.016·√A px. With ``exact_coverage``
+each pixel's grey level is the disc's exact share of its area (the polygon filled at 8×
+the resolution and averaged back); OpenCV's anti-aliased fill only approximates that
+share, so the area of a disc moving by fractions of a pixel flickers by 0.2-1 %, which
+swamps the change of area one tick of acceleration makes (time to contact, thesis 5.4).
 """
 
 from __future__ import annotations
@@ -40,6 +44,15 @@ class LensEffects:
     noise: bool = True
     noise_level: float = 1.0
     """Factor on the position noise (thesis 5.6.1's level l; 1 is chapter 3's)."""
+    exact_coverage: bool = False
+    """Pixels take the disc's exact share of their area (else OpenCV's anti-aliasing)."""
+
+
+SUPERSAMPLE = 8
+"""Most sub-pixels per pixel and axis of the exact-coverage fill (1/64 px² steps)."""
+FINE_SIDE = 640
+"""Sub-pixels along the longer side of the fill's box: a larger disc gets fewer per pixel
+(at least 2), its area's relative precision being as good with coarser steps."""
 
 
 def project(points_camera: FloatArray, effects: LensEffects) -> FloatArray:
@@ -77,10 +90,37 @@ def render(T_base_camera: FloatArray, centre: FloatArray, radius: float,
         area = cv2.contourArea(pixels.astype(np.float32))
         sigma = effects.noise_level * np.array([0.010, 0.016]) * math.sqrt(max(area, 0.0))
         pixels = pixels + rng.normal(0.0, 1.0, 2) * sigma
-    shift = 4  # sub-pixel vertices: 1/16 px
-    polygon = np.round(pixels * (1 << shift)).astype(np.int32)
-    if np.all(np.abs(polygon) < 2**28):
+    # a rim projected absurdly far (the disc nearly edge-on at the lens) is not drawn:
+    # its fixed-point vertices would overflow
+    if effects.exact_coverage:
+        if np.all(np.abs(pixels) < 2**20):
+            _fill_exact(image, pixels)
+    elif np.all(np.abs(pixels) < 2**24):
+        shift = 4  # sub-pixel vertices: 1/16 px
+        polygon = np.round(pixels * (1 << shift)).astype(np.int32)
         cv2.fillPoly(image, [polygon], OBJECT, lineType=cv2.LINE_AA, shift=shift)
     if effects.blur:
         return np.asarray(cv2.GaussianBlur(image, (5, 5), 1.0), dtype=np.uint8)
     return image
+
+
+def _fill_exact(image: np.ndarray, pixels: FloatArray) -> None:
+    """Draw the polygon ``pixels`` (N, 2) [px] into ``image`` with each pixel's grey level
+    from its covered share: filled at 2-``SUPERSAMPLE``× in the polygon's bounding box and
+    averaged back (``INTER_AREA``), only where the box is in the image."""
+    low = np.maximum(np.floor(pixels.min(axis=0)).astype(int) - 1, 0)
+    high = np.minimum(np.ceil(pixels.max(axis=0)).astype(int) + 1, [WIDTH, HEIGHT])
+    width, height = high - low
+    if width <= 0 or height <= 0:
+        return
+    factor = int(np.clip(FINE_SIDE // max(width, height), 2, SUPERSAMPLE))
+    fine = np.zeros((height * factor, width * factor), dtype=np.uint8)
+    shift = 4
+    # sub-pixel k spans [k, k+1) of the fine grid, its centre at k + 1/2
+    vertices = (pixels - low) * factor - 0.5
+    cv2.fillPoly(fine, [np.round(vertices * (1 << shift)).astype(np.int32)], 255,
+                 lineType=cv2.LINE_8, shift=shift)
+    share = cv2.resize(fine.astype(np.float32) / 255.0, (int(width), int(height)),
+                       interpolation=cv2.INTER_AREA)
+    box = image[low[1]:high[1], low[0]:high[0]]
+    box[:] = np.round(box + share * (OBJECT - TABLE)).astype(np.uint8)

@@ -130,6 +130,10 @@ class OscarPlant(Plant):
         Lens effects (section 3.1.2).
     noise_level : float
         Factor on the position noise (1: section 3.1.2's; thesis 5.6.1 goes up to 7).
+    exact_coverage : bool
+        Each pixel gets the disc's exact share of its area instead of OpenCV's
+        anti-aliased fill (:mod:`~handeye_plants.oscar.camera`; for depth from the area's
+        change, time to contact).
     altitude : float
         0 for the 3-D arm; a height [m] for the ICANN-91 set-up: the robot exposes θ1 and
         θ3 only, and θ2 keeps the hand at this height.
@@ -145,7 +149,8 @@ class OscarPlant(Plant):
                  max_acceleration: float = 5.0, positioning_error: Radians = math.radians(0.25),
                  object_radius: Meters = 0.025, tilt: bool = True, offset: bool = True,
                  distortion: bool = True, blur: bool = True, noise: bool = True,
-                 noise_level: float = 1.0, altitude: Meters = 0.0) -> None:
+                 noise_level: float = 1.0, exact_coverage: bool = False,
+                 altitude: Meters = 0.0) -> None:
         for key, value in (("max_velocity", max_velocity), ("accel_time", accel_time),
                            ("max_acceleration", max_acceleration),
                            ("object_radius", object_radius)):
@@ -166,7 +171,8 @@ class OscarPlant(Plant):
         self.positioning_error = positioning_error
         self.initial_radius = object_radius
         self.effects = lens.LensEffects(tilt=tilt, offset=offset, distortion=distortion,
-                                        blur=blur, noise=noise, noise_level=noise_level)
+                                        blur=blur, noise=noise, noise_level=noise_level,
+                                        exact_coverage=exact_coverage)
         self._devices = DeviceSet(robot=OscarRobot(self), camera=OscarCamera(self))
         self.reset(0)
 
