@@ -47,6 +47,12 @@ VISUAL_SCALE = np.array([1 / 3, 1 / 3, 30.0])
 """Input scale of ξ0 and ξ0d (x/√A, y/√A, 1/√A): about ±1 over the approaches."""
 RATE_SCALE = 10.0 * VISUAL_SCALE
 """Input scale of ξ1 and ξ1d [per tick]."""
+STEP_SCALE = 100.0 * VISUAL_SCALE
+"""Input scale of the set-point's increments ξ0d − ξ0 − ξ1 and ξ1d − ξ1 [per tick²]."""
+RATIO_SCALE = np.array([1 / 200, 1 / 200, 1.0])
+"""Input scale of ξ0/ξ0z: the image position [px] (and 1)."""
+RATIO_RATE, RATIO_STEP = 20.0, 400.0
+"""Input scales of ξ1/ξ0z [per tick] and of the increments over ξ0z [per tick²]."""
 
 
 class TimeToContactController(Controller, LearnedState):
@@ -71,6 +77,12 @@ class TimeToContactController(Controller, LearnedState):
     acceleration_input : bool
         Give the network θ'' (eq. 5.39); without it the inputs θ'' are zero (measured:
         with it the learned accelerations alternate in sign from tick to tick).
+    inputs : {"thesis", "increments", "ratios"}
+        The 12 visual inputs: eq. 5.39's ξ0, ξ1, ξ0d, ξ1d; or the set-point as its
+        increments over the current state (ξ0d − ξ0 − ξ1, ξ1d − ξ1: the small per-tick
+        change no longer a difference of two large inputs); or those over ξ0z = 1/√A
+        (scale-free: ξ0/ξ0z is the image position, ξ1z/ξ0z = ḋz/dz, so the object's
+        unknown size drops out and the network recovers metres from the arm's pose).
     perceiver : str
         Label of the blob perceiver.
     """
@@ -82,7 +94,9 @@ class TimeToContactController(Controller, LearnedState):
                  memory: int = 2000, evaluations_per_round: int = 20,
                  learning: Literal["inline", "thread", "process", "frozen"] = "inline",
                  exploration: float = 0.5, order: float = 0.0,
-                 acceleration_input: bool = True, perceiver: str = "object") -> None:
+                 acceleration_input: bool = True,
+                 inputs: Literal["thesis", "increments", "ratios"] = "thesis",
+                 perceiver: str = "object") -> None:
         super().__init__(rig)
         rig.require_features("time-to-contact", perceiver, BLOB_FEATURES)
         if CommandMode.ACCELERATION not in rig.command_modes:
@@ -108,6 +122,10 @@ class TimeToContactController(Controller, LearnedState):
         self.learning, self.exploration = learning, exploration
         self.order = order or None
         self.acceleration_input = acceleration_input
+        if inputs not in ("thesis", "increments", "ratios"):
+            raise ConfigError(f"expected 'thesis', 'increments' or 'ratios', got {inputs!r}",
+                              path="inputs")
+        self.inputs = inputs
         limits = rig.joint_limits
         assert limits is not None
         self.max_acceleration = limits.max_acceleration
@@ -133,8 +151,18 @@ class TimeToContactController(Controller, LearnedState):
     def _inputs(self, xi0: FloatArray, xi1: FloatArray, xi0d: FloatArray, xi1d: FloatArray,
                 joints: FloatArray) -> FloatArray:
         """Eq. 5.39's 20 inputs, scaled; ``joints`` = (θ (3), θ' (3) [rad/s], θ'' (3))."""
-        return np.r_[xi0 * VISUAL_SCALE, xi1 * RATE_SCALE, xi0d * VISUAL_SCALE,
-                     xi1d * RATE_SCALE, joints[1:3], joints[3:6],
+        if self.inputs == "ratios":  # scale-free: over ξ0z = 1/√A, the object's size drops
+            scale = 1.0 / xi0[2]
+            visual = np.r_[xi0 * scale * RATIO_SCALE, xi1 * scale * RATIO_RATE,
+                           (xi0d - xi0 - xi1) * scale * RATIO_STEP,
+                           (xi1d - xi1) * scale * RATIO_STEP]
+        elif self.inputs == "increments":  # the set-point as its increments
+            visual = np.r_[xi0 * VISUAL_SCALE, xi1 * RATE_SCALE,
+                           (xi0d - xi0 - xi1) * STEP_SCALE, (xi1d - xi1) * STEP_SCALE]
+        else:  # eq. 5.39 as it stands
+            visual = np.r_[xi0 * VISUAL_SCALE, xi1 * RATE_SCALE, xi0d * VISUAL_SCALE,
+                           xi1d * RATE_SCALE]
+        return np.r_[visual, joints[1:3], joints[3:6],
                      joints[6:9] if self.acceleration_input else np.zeros(3)]
 
     def step(self, observation: Observation, reference: Reference) -> Command:

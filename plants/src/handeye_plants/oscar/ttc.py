@@ -59,7 +59,8 @@ class TimeToContactTask(Task):
     sweep : float
         Largest angle of the object from the x axis [rad].
     start_offset : float
-        Largest horizontal distance of the start from above the object [m].
+        Largest horizontal distance of the start from above the object [m]; at most a
+        fifth of the start's height, so that the object is in view.
     start_heights : tuple of float
         (lowest, highest) start height of the camera above the table [m].
     start_speed : float
@@ -128,8 +129,10 @@ class TimeToContactTask(Task):
         for _ in range(100):  # redraw the rare start out of reach
             rho, phi = rng.uniform(*self.reach), rng.uniform(-self.sweep, self.sweep)
             target = np.array([rho * math.cos(phi), rho * math.sin(phi)])
-            start = np.r_[target + rng.uniform(-self.start_offset, self.start_offset, 2),
-                          rng.uniform(*self.start_heights)]
+            height = rng.uniform(*self.start_heights)
+            # in view: at most a fifth of the height aside (the image's half-width is 0.37 h)
+            offset = min(self.start_offset, 0.2 * height)
+            start = np.r_[target + rng.uniform(-offset, offset, 2), height]
             try:
                 inverse_kinematics(np.r_[target, 0.0])
                 q = inverse_kinematics(start)
