@@ -51,8 +51,10 @@ STEP_SCALE = 100.0 * VISUAL_SCALE
 """Input scale of the set-point's increments ξ0d − ξ0 − ξ1 and ξ1d − ξ1 [per tick²]."""
 RATIO_SCALE = np.array([1 / 200, 1 / 200, 1.0])
 """Input scale of ξ0/ξ0z: the image position [px] (and 1)."""
-RATIO_RATE, RATIO_STEP = 20.0, 400.0
-"""Input scales of ξ1/ξ0z [per tick] and of the increments over ξ0z [per tick²]."""
+RATIO_RATE = np.array([1 / 7, 1 / 7, 40.0])
+"""Input scale of ξ1/ξ0z: the image velocity [px/tick] and ḋz/dz [1/tick]."""
+RATIO_STEP = np.array([0.5, 0.5, 130.0])
+"""Input scale of the set-point's increments over ξ0z [px/tick², 1/tick²]."""
 
 
 class TimeToContactController(Controller, LearnedState):
