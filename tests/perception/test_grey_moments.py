@@ -57,3 +57,11 @@ def test_the_perceiver_takes_grey_moments_and_refuses_others() -> None:
     assert BlobPerceiver(moments="grey").grey
     with pytest.raises(ConfigError, match="'binary' or 'grey'"):
         BlobPerceiver(moments="gray")  # type: ignore[arg-type]
+
+
+def test_a_disc_whose_blurred_rim_reaches_the_border_is_not_complete() -> None:
+    # the thresholded disc ends 2 px from the right border, its blurred rim beyond it
+    frame = disc_frame(256 - 30 - 2.5, 0.0, 30.0)
+    assert find_blob(frame).complete
+    assert not find_blob(frame, grey=True).complete
+    assert find_blob(disc_frame(0.0, 0.0, 30.0), grey=True).complete

@@ -91,14 +91,16 @@ def find_blob(frame: Frame, *, threshold: int = 128,
     x0, y0, w, h = cv2.boundingRect(mask)
     if w == 0:
         return NOT_VISIBLE
+    rows, cols = mask.shape
+    # grey moments also need the blurred rim around the box inside the searched area
+    reach = GREY_MARGIN if grey else 0
+    border = x0 <= reach or y0 <= reach or x0 + w >= cols - reach or y0 + h >= rows - reach
     if grey:
         m, x0, y0 = _grey_moments(image, mask, x0, y0, w, h)
     else:
         m = cv2.moments(mask[y0:y0 + h, x0:x0 + w], binaryImage=True)
     x = left + x0 + m["m10"] / m["m00"] - width / 2
     y = top + y0 + m["m01"] / m["m00"] - height / 2
-    rows, cols = mask.shape
-    border = x0 == 0 or y0 == 0 or x0 + w == cols or y0 + h == rows
     return Blob(visible=True, x=float(x), y=float(y), area=float(m["m00"]), complete=not border)
 
 
