@@ -35,3 +35,10 @@ def test_the_interpolator_recovers_a_quadratic_motion_and_extrapolates_gaps():
     xi0, xi1 = interpolator.estimate(9)
     np.testing.assert_allclose(xi0, motion[9], atol=1e-9)
     np.testing.assert_allclose(xi1, [0.1 - 0.02 * 9, -0.05, 0.0], atol=1e-9)
+
+
+def test_the_order_is_rounded_up_and_at_least_two():
+    xi0 = np.array([1.0, 1.0, 1.0, 1.0])
+    # on an order-3 approach, slightly past it, at rest and moving away
+    xi1 = np.array([-3.0, -3.2, 0.0, 0.5]) / 10
+    np.testing.assert_allclose(approach_order(xi0, xi1, 10.0), [3.0, 4.0, 2.0, 2.0])

@@ -14,7 +14,7 @@ along an order-n approach d ∝ (τ − t)^n, means (theorem 5.2, eq. 5.30)
 
     ξ0 / ξ1 = −τ / n.
 
-The criterionator picks the order the motion has now (5.35, nearest integer, at least 1),
+The criterionator picks the order the motion has now (5.35, rounded up, at least 2),
 n = −τ·ξ1/ξ0, and the acceleration that puts the next tick on that approach: with
 ξ0' = ξ0 + ξ1 + ξ2 and ξ1' = ξ1 + 2ξ2 one tick later, ξ0'/ξ1' = −(τ − 1)/n gives
 
@@ -48,13 +48,15 @@ def visual_state(x: float, y: float, area: float) -> FloatArray:
 
 def approach_order(xi0: FloatArray, xi1: FloatArray, remaining: float, *,
                    largest: float = 10.0) -> FloatArray:
-    """n (3,) of eq. 5.35: the order of the approach the motion is on, rounded, in
-    [1, ``largest``] (below 1 the axis must first speed up: the criterionator then asks
-    for the linear approach; at rest ξ1 = 0 gives 1 too)."""
+    """n (3,) of eq. 5.35: the order of the approach the motion is on, rounded up (the
+    ⌈ ⌉ of 5.35), in [2, ``largest``]. At least 2 because an order-n approach meets the
+    stopping criteria d = ḋ = … = 0 only for the n lowest derivatives (5.4): n = 1 would
+    arrive at full speed. An axis slower than that (or at rest, or moving away) is asked
+    for the constant-deceleration approach, which first speeds it up."""
     with np.errstate(divide="ignore", invalid="ignore"):
         n = -remaining * np.asarray(xi1) / np.asarray(xi0)
-    n = np.where(np.isfinite(n), np.rint(n), 1.0)
-    return np.clip(n, 1.0, largest)
+    n = np.where(np.isfinite(n), np.ceil(n - 1e-9), 2.0)
+    return np.clip(n, 2.0, largest)
 
 
 def criterionator(xi0: FloatArray, xi1: FloatArray, remaining: float, *,
