@@ -1,15 +1,22 @@
 """``time-to-contact``: land an eye-in-hand camera on an object at a given time (thesis 5.5).
 
 Figure 5.13's loop, every control tick: the *interpolator* fits ξ0, ξ1 of the blob's
-visual state (:mod:`~handeye_controllers.ttc.criterion`) and reads θ, θ', θ'' of joints 1-3
-(θ'' from the change of the measured θ'); the *criterionator* gives the next visual
-set-point (ξ0d, ξ1d) from them and the remaining time to contact; a feed-forward network
-(20 inputs, eq. 5.39: ξ0, ξ1, ξ0d, ξ1d of the three axes, θ2, θ3, θ', θ'') gives the joint
-accelerations θ''[i+1], sent as acceleration commands. Learning is by interpolation (5.41):
-every tick whose frame was measured gives the sample "from ξ[i−1] and the state at i−1,
-the acceleration that was applied led to ξ[i]", on-line, into a memory of the newest
-samples that the learner trains on (inline, in a thread or in a process, as in 4.2.4: the
-network asks the learner for its newest weights before every forward pass).
+visual state (:mod:`~handeye_controllers.ttc.criterion`) and reads θ, θ' of joints 1-3;
+the *criterionator* gives the next visual set-point from them and the remaining time to
+contact; a feed-forward network gives the joint accelerations, sent as acceleration
+commands. Learning is by interpolation (5.41): every measured frame gives the sample "from
+the visual state and the joints at i, the accelerations applied led to this frame",
+on-line, into a memory of the newest samples that the learner trains on (inline, in a
+thread or in a process, as in 4.2.4: the network asks the learner for its newest weights
+before every forward pass).
+
+What the network sees (``inputs``): eq. 5.39's 20 inputs, or (the default) the frames'
+second difference over ξz with the image position and the joints, from which it gives the
+mean acceleration of the two ticks around the newest frame; docs/controllers.md
+("time-to-contact") derives it and shows why eq. 5.39 as it stands does not learn here.
+While only watching, the controller babbles (random accelerations, 5.5.5 step 1.1), so
+the network has samples before its first approach; when the object is out of sight during
+an approach (it fills the view in the last centimetres), the last acceleration is held.
 
 The task drives it through the reference: ``target = [τ, attempt, trial]`` with τ the time
 left to contact [s] (NaN while the controller only watches, before and after an approach),
@@ -42,19 +49,18 @@ from handeye_hal.types import Command, CommandMode, JointCommand, Observation, R
 
 __all__ = ["TimeToContactController"]
 
-INPUTS = 20
+THESIS_INPUTS = 20
+DIFFERENCE_INPUTS = 22
 VISUAL_SCALE = np.array([1 / 3, 1 / 3, 30.0])
 """Input scale of ξ0 and ξ0d (x/√A, y/√A, 1/√A): about ±1 over the approaches."""
 RATE_SCALE = 10.0 * VISUAL_SCALE
 """Input scale of ξ1 and ξ1d [per tick]."""
-STEP_SCALE = 100.0 * VISUAL_SCALE
-"""Input scale of the set-point's increments ξ0d − ξ0 − ξ1 and ξ1d − ξ1 [per tick²]."""
-RATIO_SCALE = np.array([1 / 200, 1 / 200, 1.0])
-"""Input scale of ξ0/ξ0z: the image position [px] (and 1)."""
-RATIO_RATE = np.array([1 / 7, 1 / 7, 40.0])
-"""Input scale of ξ1/ξ0z: the image velocity [px/tick] and ḋz/dz [1/tick]."""
-RATIO_STEP = np.array([0.5, 0.5, 130.0])
-"""Input scale of the set-point's increments over ξ0z [px/tick², 1/tick²]."""
+IMAGE_SCALE = 1 / 200
+"""Input scale of the image position ξx/ξz, ξy/ξz [px]."""
+CHANGE_SCALE = np.array([0.3, 0.3, 100.0])
+"""Input scale of the second difference over ξz: f·Δ²X/Z [px], Δ²Z/Z [1] per tick²."""
+SPEED_SCALE = 5.0
+"""Input scale of θ' [rad/s]."""
 
 
 class TimeToContactController(Controller, LearnedState):
@@ -74,17 +80,19 @@ class TimeToContactController(Controller, LearnedState):
     exploration : float
         Noise on a repeated trial's accelerations, per repeat [rad/s²].
     order : float
-        0: the criterionator chooses the approach's order (eq. 5.35); otherwise that
-        fixed n (2 is lemma 5.2).
-    acceleration_input : bool
-        Give the network θ'' (eq. 5.39); without it the inputs θ'' are zero (measured:
-        with it the learned accelerations alternate in sign from tick to tick).
-    inputs : {"thesis", "increments", "ratios"}
-        The 12 visual inputs: eq. 5.39's ξ0, ξ1, ξ0d, ξ1d; or the set-point as its
-        increments over the current state (ξ0d − ξ0 − ξ1, ξ1d − ξ1: the small per-tick
-        change no longer a difference of two large inputs); or those over ξ0z = 1/√A
-        (scale-free: ξ0/ξ0z is the image position, ξ1z/ξ0z = ḋz/dz, so the object's
-        unknown size drops out and the network recovers metres from the arm's pose).
+        The approach's order n (2: constant deceleration, lemma 5.2); 0 lets the
+        criterionator choose it from the motion (eq. 5.35; measured worse, see
+        docs/experiments.md).
+    inputs : {"differences", "thesis"}
+        What the network sees (docs/controllers.md, "time-to-contact"). ``"thesis"``:
+        eq. 5.39's 20 inputs (ξ0, ξ1, ξ0d, ξ1d of three axes, θ2, θ3, θ', θ'') giving
+        θ''[i+1], which do not learn on this arm (measured). ``"differences"`` (22): the
+        image position ξ/ξz at i, the second difference (ξ[i+1] − 2ξ[i] + ξ[i−1])/ξz of the
+        frames (in control: ξ[i+1] the criterionator's set-point), θ2, θ3, θ', and the
+        second difference times θ2, θ3 and the image position; it gives the mean of
+        θ''[i] and θ''[i+1], which is what the frames' second difference measures.
+    babble : float
+        Largest random acceleration while only watching [rad/s²], new every tick (0: none).
     perceiver : str
         Label of the blob perceiver.
     """
@@ -93,12 +101,11 @@ class TimeToContactController(Controller, LearnedState):
     conformance = MappingProxyType({"perception": {"object": {"name": "blob"}}})
 
     def __init__(self, rig: RigDescription, *, hidden: int = 6, window: int = 5,
-                 memory: int = 2000, evaluations_per_round: int = 20,
+                 memory: int = 4000, evaluations_per_round: int = 150,
                  learning: Literal["inline", "thread", "process", "frozen"] = "inline",
-                 exploration: float = 0.5, order: float = 0.0,
-                 acceleration_input: bool = True,
-                 inputs: Literal["thesis", "increments", "ratios"] = "thesis",
-                 perceiver: str = "object") -> None:
+                 exploration: float = 0.5, order: float = 2.0,
+                 inputs: Literal["differences", "thesis"] = "differences",
+                 babble: float = 1.5, perceiver: str = "object") -> None:
         super().__init__(rig)
         rig.require_features("time-to-contact", perceiver, BLOB_FEATURES)
         if CommandMode.ACCELERATION not in rig.command_modes:
@@ -112,22 +119,25 @@ class TimeToContactController(Controller, LearnedState):
                 raise ConfigError(f"must be >= 1, got {value}", path=key)
         if window < 3:
             raise ConfigError(f"must be >= 3 ticks (a quadratic), got {window}", path="window")
-        if exploration < 0 or order < 0:
-            raise ConfigError("exploration and order must be >= 0")
+        for key, value in (("exploration", exploration), ("order", order),
+                           ("babble", babble)):
+            if value < 0:
+                raise ConfigError(f"must be >= 0, got {value}", path=key)
         if learning not in LEARNERS:
             raise ConfigError(f"expected one of {sorted(LEARNERS)}, got {learning!r}",
                               path="learning")
+        if inputs not in ("differences", "thesis"):
+            raise ConfigError(f"expected 'differences' or 'thesis', got {inputs!r}",
+                              path="inputs")
+        self.inputs = inputs
+        self.n_inputs = DIFFERENCE_INPUTS if inputs == "differences" else THESIS_INPUTS
         self.perceiver = perceiver
-        self.network = Network(INPUTS, hidden, 3)
+        self.network = Network(self.n_inputs, hidden, 3)
         self.window, self.memory_size = window, memory
         self.evaluations = evaluations_per_round
         self.learning, self.exploration = learning, exploration
         self.order = order or None
-        self.acceleration_input = acceleration_input
-        if inputs not in ("thesis", "increments", "ratios"):
-            raise ConfigError(f"expected 'thesis', 'increments' or 'ratios', got {inputs!r}",
-                              path="inputs")
-        self.inputs = inputs
+        self.babble = babble
         limits = rig.joint_limits
         assert limits is not None
         self.max_acceleration = limits.max_acceleration
@@ -138,7 +148,7 @@ class TimeToContactController(Controller, LearnedState):
         """Forget the approach; the first reset also draws the initial weights."""
         self._rng = rng
         if self._learner is None:
-            memory = FifoMemory(INPUTS, 3, capacity=self.memory_size)
+            memory = FifoMemory(self.n_inputs, 3, capacity=self.memory_size)
             self._learner = LEARNERS[self.learning](
                 self.network, memory, self.network.initial_weights(rng, scale=0.3),
                 method="cg", evaluations_per_round=self.evaluations, weight_decay=1e-5)
@@ -146,26 +156,32 @@ class TimeToContactController(Controller, LearnedState):
         self._episode: tuple[float, float] | None = None
         self._tick = 0
         self._previous: tuple[FloatArray, FloatArray, FloatArray] | None = None
+        self._last: tuple[int, FloatArray] | None = None  # (tick, raw ξ) of the last frame
+        self._held: FloatArray | None = None  # the approach's last acceleration
         self._dq: FloatArray | None = None
         self._order = np.full(3, np.nan)
         self._remaining = math.nan
 
-    def _inputs(self, xi0: FloatArray, xi1: FloatArray, xi0d: FloatArray, xi1d: FloatArray,
-                joints: FloatArray) -> FloatArray:
-        """Eq. 5.39's 20 inputs, scaled; ``joints`` = (θ (3), θ' (3) [rad/s], θ'' (3))."""
-        if self.inputs == "ratios":  # scale-free: over ξ0z = 1/√A, the object's size drops
-            scale = 1.0 / xi0[2]
-            visual = np.r_[xi0 * scale * RATIO_SCALE, xi1 * scale * RATIO_RATE,
-                           (xi0d - xi0 - xi1) * scale * RATIO_STEP,
-                           (xi1d - xi1) * scale * RATIO_STEP]
-        elif self.inputs == "increments":  # the set-point as its increments
-            visual = np.r_[xi0 * VISUAL_SCALE, xi1 * RATE_SCALE,
-                           (xi0d - xi0 - xi1) * STEP_SCALE, (xi1d - xi1) * STEP_SCALE]
-        else:  # eq. 5.39 as it stands
-            visual = np.r_[xi0 * VISUAL_SCALE, xi1 * RATE_SCALE, xi0d * VISUAL_SCALE,
-                           xi1d * RATE_SCALE]
-        return np.r_[visual, joints[1:3], joints[3:6],
-                     joints[6:9] if self.acceleration_input else np.zeros(3)]
+    def _difference_inputs(self, before: FloatArray, now: FloatArray, after: FloatArray,
+                           joints: FloatArray) -> FloatArray:
+        """The 22 ``"differences"`` inputs, scaled, from ξ at i−1, i and i+1 (3,) each and
+        ``joints`` = (θ (3) [rad], θ' (3) [rad/s], θ'' (3) [rad/s²]) at i: the image
+        position (2), the second difference (3), θ2, θ3, θ' (3), and the second
+        difference times θ2, θ3 and the image position (12: how much joint acceleration
+        a visual change takes varies with the pose, and a product is what a few hidden
+        units approximate worst)."""
+        over_z = 1.0 / now[2]
+        image = now[:2] * over_z * IMAGE_SCALE
+        change = (after - 2.0 * now + before) * over_z * CHANGE_SCALE
+        return np.r_[image, change, joints[1:3], joints[3:6] * SPEED_SCALE,
+                     np.outer(change, np.r_[joints[1:3], image]).ravel()]
+
+    @staticmethod
+    def _thesis_inputs(xi0: FloatArray, xi1: FloatArray, xi0d: FloatArray, xi1d: FloatArray,
+                       joints: FloatArray) -> FloatArray:
+        """Eq. 5.39's 20 inputs, scaled; ``joints`` as in :meth:`_difference_inputs`."""
+        return np.r_[xi0 * VISUAL_SCALE, xi1 * RATE_SCALE, xi0d * VISUAL_SCALE,
+                     xi1d * RATE_SCALE, joints[1:3], joints[3:6], joints[6:9]]
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         assert observation.joints is not None and self._learner is not None
@@ -174,7 +190,7 @@ class TimeToContactController(Controller, LearnedState):
         if self._episode != (attempt, trial):  # a new trial or repeat: a new start
             self._episode = (attempt, trial)
             self._interpolator.clear()
-            self._previous, self._dq = None, None
+            self._previous, self._last, self._dq, self._held = None, None, None, None
         period = self.rig.control_period
         q, dq = observation.joints.q, observation.joints.dq
         ddq = np.zeros(3) if self._dq is None else (dq - self._dq) / period
@@ -184,30 +200,67 @@ class TimeToContactController(Controller, LearnedState):
         features = observation.features[self.perceiver]
         seen = Seen.of(features)
         measured = seen.visible and bool(features.get("complete", 1.0)) and seen.area > 0
-        if measured:
-            self._interpolator.add(self._tick, visual_state(seen.x, seen.y, seen.area))
+        raw = visual_state(seen.x, seen.y, seen.area) if measured else None
+        last = self._last[1] if self._last is not None and \
+            self._last[0] == self._tick - 1 else None
+        self._last = (self._tick, raw) if raw is not None else None
+        if raw is not None:
+            self._interpolator.add(self._tick, raw)
         if not self._interpolator.ready:
             self._previous = None
             return Command()
         xi0, xi1 = self._interpolator.estimate(self._tick)
-        if measured and self._previous is not None:  # 5.41: what the last acceleration did
-            before0, before1, before_state = self._previous
-            self._learner.add(self._inputs(before0, before1, xi0, xi1, before_state), ddq)
-        self._previous = (xi0, xi1, state) if measured else None
+        self._learn(raw, last, xi0, xi1, state, ddq)
         self._remaining = remaining_s / period
-        if not self._remaining >= 1.0:  # only watching, or contact is due now
-            self._order = np.full(3, np.nan)
+        if not self._remaining >= 1.0:  # only watching (babbling), or contact is due now
+            self._order, self._held = np.full(3, np.nan), None
+            if math.isnan(remaining_s) and self.babble:
+                return self._command(self._rng.uniform(-self.babble, self.babble, 3))
             return Command()
+        if raw is None and self._held is not None:  # out of sight: hold the last
+            return self._command(self._held)
         xi0d, xi1d, _ = criterionator(xi0, xi1, self._remaining, order=self.order)
         with np.errstate(divide="ignore", invalid="ignore"):
             self._order = -self._remaining * xi1 / xi0
-        x = self._inputs(xi0, xi1, xi0d, xi1d, state)
+        if self.inputs == "differences":
+            now = raw if raw is not None else xi0  # a frame missing: the fit's value
+            before = last if last is not None else \
+                self._interpolator.estimate(self._tick - 1)[0]
+            x = self._difference_inputs(before, now, xi0d, state)
+        else:
+            x = self._thesis_inputs(xi0, xi1, xi0d, xi1d, state)
         acceleration = self.network.forward(self._learner.weights(), x[None, :])[0]
         if attempt > 0 and self.exploration:
             acceleration = acceleration + self._rng.normal(0.0, self.exploration * attempt, 3)
+        self._held = acceleration
+        return self._command(acceleration)
+
+    def _command(self, acceleration: FloatArray) -> Command:
         assert self.max_acceleration is not None
-        acceleration = np.clip(acceleration, -self.max_acceleration, self.max_acceleration)
-        return Command(joints=JointCommand(CommandMode.ACCELERATION, acceleration))
+        clipped = np.clip(acceleration, -self.max_acceleration, self.max_acceleration)
+        return Command(joints=JointCommand(CommandMode.ACCELERATION, clipped))
+
+    def _learn(self, raw: FloatArray | None, last: FloatArray | None, xi0: FloatArray,
+               xi1: FloatArray, state: FloatArray, ddq: FloatArray) -> None:
+        """Eq. 5.41: the sample "from the visual state and the joints at i−1, the
+        acceleration applied, ``ddq``, led to this frame's"; and keep this tick's."""
+        assert self._learner is not None
+        if raw is not None and self._previous is not None:
+            if self.inputs == "differences":
+                # the second difference sees the mean acceleration of the two ticks
+                # around frame i: the one before it (in before_state) and ddq after it
+                before, now, before_state = self._previous
+                self._learner.add(self._difference_inputs(before, now, raw, before_state),
+                                  0.5 * (before_state[6:9] + ddq))
+            else:
+                before0, before1, before_state = self._previous
+                self._learner.add(self._thesis_inputs(before0, before1, xi0, xi1,
+                                                      before_state), ddq)
+        if self.inputs == "differences":
+            self._previous = (last, raw, state) if raw is not None and last is not None \
+                else None
+        else:
+            self._previous = (xi0, xi1, state) if raw is not None else None
 
     def signals(self) -> tuple[Signal, ...]:
         return (Signal("remaining_ticks", "1", "time to contact left, in ticks (NaN when "
@@ -242,7 +295,7 @@ class TimeToContactController(Controller, LearnedState):
                               f"with hidden = {self.network.n_hidden}")
         where = f"learned state in {str(directory)!r}"
         weights = expect(arrays, "weights", (self.network.n_weights,), where)
-        x = expect(arrays, "x", (None, INPUTS), where)
+        x = expect(arrays, "x", (None, self.n_inputs), where)
         y = expect(arrays, "y", (len(x), 3), where)
         self._learner.set_weights(weights)
         for xi, yi in zip(x, y, strict=True):
