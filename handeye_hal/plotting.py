@@ -27,6 +27,7 @@ def time_plot(
     *,
     title: str,
     xlabel: str = "time [s]",
+    log_panels: Sequence[int] = (),
 ) -> Path:
     """Write stacked panels sharing the time axis.
 
@@ -34,10 +35,14 @@ def time_plot(
     ----------
     panels : sequence of (ylabel, [(label, y), ...])
         One panel per entry; each ``y`` has the shape of ``t``.
+    log_panels : sequence of int
+        Indices of the panels drawn with a logarithmic y axis.
     """
     fig = Figure(figsize=(8, 2.4 * len(panels) + 0.6))
     axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)
-    for ax, (ylabel, series) in zip(axes[:, 0], panels, strict=True):
+    for index, (ax, (ylabel, series)) in enumerate(zip(axes[:, 0], panels, strict=True)):
+        if index in log_panels:
+            ax.set_yscale("log")
         for label, y in series:
             style = "--" if label.startswith(("wanted", "reference", "set-point")) else "-"
             ax.plot(t, y, style, label=label, linewidth=1.2)

@@ -27,7 +27,6 @@ from handeye_hal.description import RigDescription
 from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
-from handeye_hal.plotting import time_plot
 from handeye_hal.runlog import RunLog
 from handeye_hal.signals import Signal
 from handeye_hal.task import Task
@@ -35,11 +34,9 @@ from handeye_hal.types import Command, Observation, Reference
 from handeye_hal.units import Meters, Unit
 from handeye_plants.oscar.kinematics import inverse_kinematics
 from handeye_plants.oscar.plant import OscarPlant
+from handeye_plants.oscar.ttc_scoring import APPROACH, CONTACT, WATCH, ttc_metrics, ttc_plots
 
 __all__ = ["TimeToContactTask"]
-
-WATCH, APPROACH, CONTACT = 0, 1, 2
-
 
 class TimeToContactTask(Task):
     """Landing trials (OSCAR plant only).
@@ -82,12 +79,12 @@ class TimeToContactTask(Task):
                                     "period": 0.04, "duration": 1.5})
 
     def __init__(self, *, trials: int = 200,
-                 ticks: tuple[int, int] = (10, 40), lead_in: int = 5,
-                 radius: Annotated[tuple[float, float], Unit("m")] = (0.005, 0.012),
+                 ticks: tuple[int, int] = (10, 40), lead_in: int = 10,
+                 radius: Annotated[tuple[float, float], Unit("m")] = (0.004, 0.008),
                  reach: Annotated[tuple[float, float], Unit("m")] = (0.65, 0.85),
-                 sweep: float = 0.4, start_offset: Meters = 0.05,
+                 sweep: float = 0.4, start_offset: Meters = 0.02,
                  start_heights: Annotated[tuple[float, float], Unit("m")] = (0.12, 0.3),
-                 start_speed: float = 0.2, start_acceleration: float = 0.5,
+                 start_speed: float = 0.05, start_acceleration: float = 0.2,
                  retries: int = 3, retry_distance: Meters = 0.10, last: int = 20) -> None:
         if trials < 1 or last < 1 or retries < 0:
             raise ConfigError("trials and last must be >= 1, retries >= 0")
@@ -224,59 +221,3 @@ class TimeToContactTask(Task):
 
     def plot(self, log: RunLog, directory: Path) -> list[Path]:
         return ttc_plots(log, directory)
-
-
-def _trial_ends(log: RunLog) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """(trial, attempt, distance [m], velocity [m/s]) of every τ = 0."""
-    at = log["task.phase"] == CONTACT
-    return (log["task.trial"][at], log["task.attempt"][at], log["task.final_distance"][at],
-            log["task.final_velocity"][at])
-
-
-def ttc_metrics(log: RunLog, last: int, period: float) -> dict[str, float]:
-    """Medians over the last ``last`` trials' first attempts, and the learning's pace."""
-    trial, attempt, distance, velocity = _trial_ends(log)
-    first = attempt == 0
-    out: dict[str, float] = {"trials": float(len(np.unique(trial))),
-                             "repeats": float(np.sum(~first))}
-    if not first.any():
-        return out
-    d, v = distance[first][-last:], velocity[first][-last:]
-    out["final_distance_mm"] = 1e3 * float(np.median(d))
-    out["final_velocity_cm_per_tick"] = 100 * period * float(np.median(v))
-    out["landed_below_1mm"] = float(np.mean(d < 1e-3))
-    approaching = log["task.phase"] == APPROACH
-    speed = np.linalg.norm(np.diff(log["truth.tool_position"], axis=0), axis=1)
-    late = approaching[1:] & (log["task.trial"][1:] >= trial[first][-last:][0])
-    out["approach_speed_cm_per_tick"] = 100 * float(np.mean(speed[late])) if late.any() \
-        else math.nan
-    # the first trial after which the median of 5 trials is below 1 mm
-    running = [np.median(distance[first][max(0, k - 4):k + 1])
-               for k in range(int(first.sum()))]
-    below = np.nonzero(np.array(running) < 1e-3)[0]
-    out["trials_to_1mm"] = float(below[0] + 1) if below.size else math.nan
-    return out
-
-
-def ttc_plots(log: RunLog, directory: Path) -> list[Path]:
-    """The learning curve (distance and velocity at τ = 0 per trial) and the distance and
-    speed profile of the last trials (figures 5.16, 5.17)."""
-    trial, attempt, distance, velocity = _trial_ends(log)
-    if not len(trial):
-        return []
-    first = attempt == 0
-    paths = [time_plot(directory / "ttc-learning.png", trial[first],
-                       [("‖d(τ=0)‖ [mm]", [("distance", 1e3 * distance[first])]),
-                        ("‖ḋ(τ=0)‖ [m/s]", [("velocity", velocity[first])])],
-                       title="time to contact: distance and velocity at τ = 0 per trial",
-                       xlabel="trial")]
-    final_trials = np.unique(trial)[-3:]
-    keep = np.isin(log["task.trial"], final_trials) & (log["task.attempt"] == 0)
-    speed = np.r_[np.nan, np.linalg.norm(np.diff(log["truth.tool_position"], axis=0),
-                                         axis=1) / np.diff(log["t"])]
-    paths.append(time_plot(directory / "ttc-profile.png", log["t"][keep],
-                           [("‖d‖ [m]", [("distance", log["task.distance"][keep])]),
-                            ("hand speed [m/s]", [("speed", speed[keep])]),
-                            ("phase", [("phase", log["task.phase"][keep])])],
-                           title="the last three trials (first attempts)"))
-    return paths
