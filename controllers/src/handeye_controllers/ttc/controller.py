@@ -119,10 +119,10 @@ class TimeToContactController(Controller, LearnedState):
                 raise ConfigError(f"must be >= 1, got {value}", path=key)
         if window < 3:
             raise ConfigError(f"must be >= 3 ticks (a quadratic), got {window}", path="window")
-        for key, value in (("exploration", exploration), ("order", order),
-                           ("babble", babble)):
-            if value < 0:
-                raise ConfigError(f"must be >= 0, got {value}", path=key)
+        for name, amount in (("exploration", exploration), ("order", order),
+                             ("babble", babble)):
+            if amount < 0:
+                raise ConfigError(f"must be >= 0, got {amount}", path=name)
         if learning not in LEARNERS:
             raise ConfigError(f"expected one of {sorted(LEARNERS)}, got {learning!r}",
                               path="learning")
@@ -162,7 +162,8 @@ class TimeToContactController(Controller, LearnedState):
         self._order = np.full(3, np.nan)
         self._remaining = math.nan
 
-    def _difference_inputs(self, before: FloatArray, now: FloatArray, after: FloatArray,
+    @staticmethod
+    def _difference_inputs(before: FloatArray, now: FloatArray, after: FloatArray,
                            joints: FloatArray) -> FloatArray:
         """The 22 ``"differences"`` inputs, scaled, from ξ at i−1, i and i+1 (3,) each and
         ``joints`` = (θ (3) [rad], θ' (3) [rad/s], θ'' (3) [rad/s²]) at i: the image
