@@ -146,3 +146,16 @@ def test_a_missing_sample_file_is_refused_clearly(tmp_path, capsys):
     code = main(["size-network", str(tmp_path / "nothing.npz"), "--accuracy", "1"])
     assert code != 0
     assert "expected a learned-state directory" in capsys.readouterr().err
+
+
+def test_samples_load_from_a_single_learner_state(tmp_path):
+    # a time-to-contact learned state stores its one memory as plain x and y
+    from handeye_controllers.learning.sizing import load_samples
+    from handeye_controllers.learning.storage import save_arrays
+
+    x, y = np.arange(12.0).reshape(4, 3), np.arange(8.0).reshape(4, 2)
+    save_arrays(tmp_path, {"controller": "time-to-contact"},
+                {"weights": np.zeros(3), "x": x, "y": y})
+    loaded_x, loaded_y = load_samples(tmp_path)
+    np.testing.assert_array_equal(loaded_x, x)
+    np.testing.assert_array_equal(loaded_y, y)

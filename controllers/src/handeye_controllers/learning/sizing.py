@@ -38,12 +38,14 @@ FORMS: tuple[Form, ...] = ("power", "sqrt")
 
 def load_samples(path: Path, learner: int = 0) -> tuple[FloatArray, FloatArray]:
     """Samples (x (n, n_in), y (n, n_out)) from a learned-state directory (learner
-    ``learner``'s memory, e.g. ``RUN/learned`` of an eye-in-hand run) or from an ``.npz``
+    ``learner``'s memory, e.g. ``RUN/learned`` of an eye-in-hand run; a controller with
+    one learner, e.g. time-to-contact, stores plain ``x`` and ``y``) or from an ``.npz``
     with arrays ``x`` and ``y``."""
     path = Path(path)
     if path.is_dir():
         _, arrays = load_arrays(path)
-        keys = (f"l{learner}.x", f"l{learner}.y")
+        single = learner == 0 and "x" in arrays and "l0.x" not in arrays
+        keys = ("x", "y") if single else (f"l{learner}.x", f"l{learner}.y")
         where = f"learned state {str(path)!r}"
     elif path.suffix == ".npz" and path.is_file():
         arrays = read_npz(path, f"samples {str(path)!r}")
