@@ -44,14 +44,20 @@ class _State:
         self.dq = np.zeros(n)
         self.target = np.zeros(n)
         self.velocity = np.zeros(n)
+        self.acceleration = np.zeros(n)
         self.mode = CommandMode.POSITION
         self.p = np.zeros(channels)
         self.p_set = np.zeros(channels)
         self.gripper = False
 
 
+MODES = (CommandMode.POSITION, CommandMode.VELOCITY, CommandMode.ACCELERATION)
+"""The robot's command modes, in the order its saved state numbers them."""
+
+
 class FakeRobot(Robot):
-    """Joints of the fake plant; position and velocity modes unless ``read_only``."""
+    """Joints of the fake plant; position, velocity and acceleration modes unless
+    ``read_only``."""
 
     def __init__(self, state: _State, limits: JointLimits, *, read_only: bool,
                  noise: float, rng: np.random.Generator, name: str = "fake-arm.robot") -> None:
@@ -74,7 +80,7 @@ class FakeRobot(Robot):
     def command_modes(self) -> frozenset[CommandMode]:
         if self._read_only:
             return frozenset()
-        return frozenset({CommandMode.POSITION, CommandMode.VELOCITY})
+        return frozenset({CommandMode.POSITION, CommandMode.VELOCITY, CommandMode.ACCELERATION})
 
     def _read_state(self) -> JointState:
         noise = self._noise * self.rng.standard_normal(self._state.q.size) if self._noise else 0
@@ -84,8 +90,10 @@ class FakeRobot(Robot):
         self._state.mode = command.mode
         if command.mode is CommandMode.POSITION:
             self._state.target = command.values.copy()
-        else:
+        elif command.mode is CommandMode.VELOCITY:
             self._state.velocity = command.values.copy()
+        else:
+            self._state.acceleration = command.values.copy()
 
 
 class FakeValve(PressureValve):
@@ -275,6 +283,12 @@ class FakeArmPlant(Plant):
             s.target = self._range * (s.p[0::2] - s.p[1::2]) / self._supply
         elif s.mode is CommandMode.VELOCITY:
             s.target = np.clip(s.q + s.velocity * self._tau, -self._range, self._range)
+        elif s.mode is CommandMode.ACCELERATION:  # integrated exactly, stopped at the range
+            q = s.q + s.dq * dt + 0.5 * s.acceleration * dt * dt
+            s.dq = np.where(np.abs(q) < self._range, s.dq + s.acceleration * dt, 0.0)
+            s.q = np.clip(q, -self._range, self._range)
+            s.t += dt
+            return
         previous = s.q.copy()
         s.q = s.q + (s.target - s.q) * (1 - math.exp(-dt / self._tau))
         if s.mode is CommandMode.POSITION and not self._uses_valves:
@@ -288,16 +302,16 @@ class FakeArmPlant(Plant):
     def get_state(self) -> dict[str, FloatArray]:
         s = self._state
         return {"t": np.array([s.t]), "q": s.q.copy(), "dq": s.dq.copy(),
-                "target": s.target.copy(), "velocity": s.velocity.copy(), "p": s.p.copy(),
-                "p_set": s.p_set.copy(),
-                "mode": np.array([0.0 if s.mode is CommandMode.POSITION else 1.0])}
+                "target": s.target.copy(), "velocity": s.velocity.copy(),
+                "acceleration": s.acceleration.copy(), "p": s.p.copy(),
+                "p_set": s.p_set.copy(), "mode": np.array([float(MODES.index(s.mode))])}
 
     def set_state(self, state: Mapping[str, FloatArray]) -> None:
         s = self._state
         s.t = float(state["t"][0])
-        for key in ("q", "dq", "target", "velocity", "p", "p_set"):
+        for key in ("q", "dq", "target", "velocity", "acceleration", "p", "p_set"):
             setattr(s, key, np.array(state[key], dtype=float))
-        s.mode = CommandMode.POSITION if state["mode"][0] == 0 else CommandMode.VELOCITY
+        s.mode = MODES[int(state["mode"][0])]
 
     def signals(self) -> tuple[Signal, ...]:
         n = self._state.q.size

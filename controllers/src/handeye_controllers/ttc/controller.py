@@ -188,6 +188,7 @@ class TimeToContactController(Controller, LearnedState):
         assert observation.joints is not None and self._learner is not None
         target = reference.target if reference.target is not None else np.full(3, np.nan)
         remaining_s, attempt, trial = (float(v) for v in np.r_[target, np.nan, np.nan][:3])
+        attempt, trial = (-1.0 if math.isnan(v) else v for v in (attempt, trial))
         if self._episode != (attempt, trial):  # a new trial or repeat: a new start
             self._episode = (attempt, trial)
             self._interpolator.clear()
