@@ -37,7 +37,12 @@ from handeye_controllers.camera_input import BLOB_FEATURES, FrameAfterRest, Seen
 from handeye_controllers.learning.learner import LEARNERS, Learner, best_learner
 from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
 from handeye_controllers.learning.network import Network
-from handeye_controllers.learning.storage import expect, load_arrays, save_arrays
+from handeye_controllers.learning.storage import (
+    expect,
+    expect_controller,
+    load_arrays,
+    save_arrays,
+)
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.errors import ConfigError
@@ -309,12 +314,7 @@ class EyeInHandController(Controller, LearnedState):
         """
         description, arrays = load_arrays(Path(directory))
         saved = len(description.get("granularity", []))
-        if description.get("controller") != "eye-in-hand" or \
-                description.get("hidden") != self.network.n_hidden:
-            raise ConfigError(f"learned state in {directory} is of controller "
-                              f"{description.get('controller')!r} with hidden = "
-                              f"{description.get('hidden')!r}; expected 'eye-in-hand' with "
-                              f"hidden = {self.network.n_hidden}")
+        expect_controller(description, "eye-in-hand", self.network.n_hidden, directory)
         if saved not in (1, len(self._learners)):
             raise ConfigError(f"learned state in {directory} has {saved} learners; this "
                               f"controller has {len(self._learners)} (give as many, or "

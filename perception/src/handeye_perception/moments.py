@@ -64,8 +64,9 @@ def find_blob(frame: Frame, *, threshold: int = 128,
         fraction of object, (I − background)/(object − background) clipped to [0, 1], the
         background being the image's median and the object its brightest level. The
         edge's anti-aliased and blurred pixels then carry sub-pixel information: for a
-        disc of 35 px radius the area's frame-to-frame error falls from about 0.5 % to
-        about 0.02 %, which is what a depth measured from 1/√A needs (thesis 5.4).
+        30-px disc moving by fractions of a pixel the area's frame-to-frame change falls
+        below 0.05 %, under a third of the mask's, which is what a depth measured from the
+        change of 1/√A needs (thesis 5.4; docs/perception.md).
     """
     image: np.ndarray
     if frame.image.ndim == 2:

@@ -95,3 +95,13 @@ def expect(arrays: Mapping[str, FloatArray], key: str, shape: tuple[int | None, 
     if not np.all(np.isfinite(array)):
         raise ConfigError(f"{where}: the array {key!r} holds NaN or infinite values")
     return array
+
+
+def expect_controller(description: Mapping[str, Any], controller: str, hidden: int,
+                      directory: Path) -> None:
+    """Refuse a learned state saved by another controller or for another network size."""
+    if description.get("controller") != controller or description.get("hidden") != hidden:
+        raise ConfigError(f"learned state in {directory} is of controller "
+                          f"{description.get('controller')!r} with hidden = "
+                          f"{description.get('hidden')!r}; expected {controller!r} with "
+                          f"hidden = {hidden}")

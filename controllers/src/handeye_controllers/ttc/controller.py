@@ -38,7 +38,12 @@ from handeye_controllers.camera_input import BLOB_FEATURES, Seen
 from handeye_controllers.learning.learner import LEARNERS, Learner
 from handeye_controllers.learning.memory import FifoMemory
 from handeye_controllers.learning.network import Network
-from handeye_controllers.learning.storage import expect, load_arrays, save_arrays
+from handeye_controllers.learning.storage import (
+    expect,
+    expect_controller,
+    load_arrays,
+    save_arrays,
+)
 from handeye_controllers.ttc.criterion import VisualInterpolator, criterionator, visual_state
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
@@ -289,12 +294,7 @@ class TimeToContactController(Controller, LearnedState):
         """Start from a saved state (its weights and its newest samples)."""
         assert self._learner is not None
         description, arrays = load_arrays(Path(directory))
-        if description.get("controller") != "time-to-contact" or \
-                description.get("hidden") != self.network.n_hidden:
-            raise ConfigError(f"learned state in {directory} is of controller "
-                              f"{description.get('controller')!r} with hidden = "
-                              f"{description.get('hidden')!r}; expected 'time-to-contact' "
-                              f"with hidden = {self.network.n_hidden}")
+        expect_controller(description, "time-to-contact", self.network.n_hidden, directory)
         where = f"learned state in {str(directory)!r}"
         weights = expect(arrays, "weights", (self.network.n_weights,), where)
         x = expect(arrays, "x", (None, self.n_inputs), where)

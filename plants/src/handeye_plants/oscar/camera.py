@@ -6,7 +6,7 @@ each of which can be switched off: the image plane tilted by 5°, the optical ce
 offset by (46, 30) px, radial distortion ``r_d = r(1 + k1 r² + k2 r⁴)`` (r in px,
 k1 = 6.24e-7, k2 = −4.97e-13), blur of the edge (Gaussian), discretisation into pixels,
 and stochastic position noise σx ≈ 0.010·√A, σy ≈ 0.016·√A px. With ``exact_coverage``
-each pixel's grey level is the disc's exact share of its area (the polygon filled at 8×
+each pixel's grey level is the disc's exact share of its area (the polygon filled at 2-8×
 the resolution and averaged back); OpenCV's anti-aliased fill only approximates that
 share, so the area of a disc moving by fractions of a pixel flickers by 0.2-1 %, which
 swamps the change of area one tick of acceleration makes (time to contact, thesis 5.4).
