@@ -26,9 +26,9 @@ import json
 import struct
 import subprocess
 import sys
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,6 +37,9 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.mcap_writer import HEADER
 from handeye_hal.signals import Signal
 from handeye_hal.types import Frame
+
+if TYPE_CHECKING:
+    from handeye_hal.session import TickRecord
 
 __all__ = ["McapLog", "can_messages"]
 
@@ -53,10 +56,14 @@ class McapLog:
         The resolved scenario (TOML), as the ``config`` metadata.
     chunk_size : int
         Bytes per chunk: what a killed writer can lose at most.
+    poses : callable, optional
+        The plant's named poses now (name -> (4, 4) [m]), read by :meth:`record` every tick.
     """
 
     def __init__(self, path: Path, signals: Sequence[Signal], config: str, *,
-                 chunk_size: int = 256 * 1024) -> None:
+                 chunk_size: int = 256 * 1024,
+                 poses: Callable[[], Mapping[str, FloatArray]] | None = None) -> None:
+        self._poses = poses
         try:
             import cv2  # noqa: F401 (the writer needs both)
             import mcap  # noqa: F401
@@ -121,6 +128,12 @@ class McapLog:
                 self._pose_names = names
                 self._send(b"N", t, json.dumps(list(names)).encode())
             self._send(b"P", t, np.array([poses[n] for n in names], dtype="<f8").tobytes())
+
+    def record(self, tick: TickRecord) -> None:
+        """A session's sink: the tick's signals, its frame and the plant's poses (from the
+        ``poses`` callable given at construction)."""
+        self.append(tick.t, tick.values, tick.observation.frame,
+                    self._poses() if self._poses is not None else None)
 
     def add_can(self, frames: Iterable[tuple[float, int, bool, bytes]], start: float) -> int:
         """CAN frames (wall timestamp, id, extended, data), their times counted from

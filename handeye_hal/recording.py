@@ -32,7 +32,7 @@ import platform
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import tomli_w
@@ -42,6 +42,9 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.manifest import Manifest
 from handeye_hal.runlog import RunLog
 from handeye_hal.signals import Signal, SignalError
+
+if TYPE_CHECKING:
+    from handeye_hal.session import TickRecord
 
 __all__ = ["RunRecorder", "load_log", "package_versions"]
 
@@ -206,6 +209,10 @@ class RunRecorder:
         if time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
 
+    def record(self, tick: TickRecord) -> None:
+        """A session's sink: one row of the tick's declared signals."""
+        self.append(tick.values)
+
     def flush(self) -> None:
         """Ask the OS to put the log on the disk (every row is in the OS's hands already)."""
         if self._log_file is not None:
@@ -219,10 +226,6 @@ class RunRecorder:
 
     def update_manifest(self, **fields: Any) -> None:
         self.manifest.update(**fields)
-
-    def write_metrics(self, metrics: Mapping[str, float]) -> None:
-        clean = {k: (float(v) if math.isfinite(float(v)) else None) for k, v in metrics.items()}
-        (self.directory / "metrics.json").write_text(json.dumps(clean, indent=2) + "\n")
 
     def close(self, status: str, **fields: Any) -> None:
         """Flush everything and write the final manifest; idempotent.

@@ -7,16 +7,13 @@ after a metric was fixed or to score a run that was killed.
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 from handeye_hal.errors import ConfigError
-from handeye_hal.plotting import plot_standard
+from handeye_hal.products import score, write_products
 from handeye_hal.recording import load_log
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.rig import construct
-from handeye_hal.runner import export, score
 from handeye_hal.scenario import load_scenario
 
 __all__ = ["rescore"]
@@ -29,9 +26,10 @@ def rescore(directory: str | Path, *, write: bool = True, plots: bool = False,
     Parameters
     ----------
     write : bool
-        Replace ``metrics.json`` with them, and the task's exported data (``data/``).
+        Replace ``metrics.json`` with them, and the task's data files (``data/``)
+        (:func:`~handeye_hal.products.write_products`, as the run did).
     plots : bool
-        Draw ``plots/`` again as well.
+        With ``write``, draw ``plots/`` again as well.
 
     Raises
     ------
@@ -49,11 +47,5 @@ def rescore(directory: str | Path, *, write: bool = True, plots: bool = False,
     log = load_log(directory)
     metrics = score(task, log) if log.rows else {}
     if write:
-        clean = {k: (v if math.isfinite(v) else None) for k, v in metrics.items()}
-        (directory / "metrics.json").write_text(json.dumps(clean, indent=2) + "\n")
-        if log.rows:
-            export(task, log, directory)
-    if plots and log.rows > 1:
-        plot_standard(log, directory / "plots", scenario.name)
-        task.plot(log, directory / "plots")
+        write_products(task, log, directory, scenario.name, metrics, plots=plots)
     return metrics

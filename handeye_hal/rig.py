@@ -9,7 +9,8 @@ choice of a run, the learners' initial weights included, comes from them.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -17,14 +18,14 @@ import numpy as np
 from handeye_hal.controller import Controller
 from handeye_hal.driver import Driver
 from handeye_hal.errors import ConfigError
-from handeye_hal.perception import Perceiver, Perception
-from handeye_hal.plant import DeviceSet, Plant
+from handeye_hal.perception import Perception
+from handeye_hal.plant import DeviceSet, Plant, Steppable
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.scenario import PluginConfig, Scenario
 from handeye_hal.task import Task
 from handeye_hal.types import RigDescription
 
-__all__ = ["Rig", "build", "plant_seed", "reset", "seed_streams"]
+__all__ = ["Rig", "assemble", "build", "plant_seed", "reset", "seed_streams"]
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +66,13 @@ class Rig:
     description: RigDescription
     controller: Controller
     task: Task
+    rngs: dict[str, np.random.Generator] = field(default_factory=dict)
+    """The generators handed to the controller, the task and the perception stage."""
+
+    def steppables(self) -> list[Steppable]:
+        """What advances with the simulated clock: the plant, then lock-step drivers."""
+        plant: list[Steppable] = [self.plant] if self.plant else []
+        return plant + [d for d in self.drivers if isinstance(d, Steppable)]
 
     def close(self) -> None:
         errors = []
@@ -83,7 +91,6 @@ def build(scenario: Scenario, *, registry: Registry | None = None,
           run_directory: Any = None) -> Rig:
     """Build and activate plant, drivers, devices, perception, controller and task."""
     registry = registry or default_registry
-    streams = seed_streams(scenario.seed)
     plant: Plant | None = None
     drivers: list[Driver] = []
     devices = DeviceSet()
@@ -101,25 +108,59 @@ def build(scenario: Scenario, *, registry: Registry | None = None,
                 driver.attach_run_directory(run_directory)
             drivers.append(driver)
             devices = devices.overridden_by(driver.devices)
+        perceivers = {label: construct(config, f"perception.{label}", registry)
+                      for label, config in scenario.perception.items()}
+        if perceivers and devices.camera is None:
+            raise ConfigError("the scenario has perceivers but the rig has no camera; remove "
+                              "the [perception] tables or choose a rig with a camera",
+                              path="perception")
+        return assemble(
+            plant, devices, Perception(perceivers), scenario.period,
+            lambda description: construct(scenario.controller, "controller", registry,
+                                          description),
+            lambda: construct(scenario.task, "task", registry), scenario.seed,
+            drivers=drivers)
+    except BaseException:
+        for item in reversed(opened):
+            item.close()
+        raise
+
+
+def assemble(plant: Plant | None, devices: DeviceSet, perception: Perception, period: float,
+             make_controller: Callable[[RigDescription], Controller],
+             make_task: Callable[[], Task], seed: int, *,
+             drivers: Sequence[Driver] = ()) -> Rig:
+    """The one rig factory: activate ``devices``, reset ``perception`` on the camera, describe
+    the rig, then build and reset the controller and the task, each from its seed stream of
+    scenario seed ``seed`` (:func:`seed_streams`). The plant is reset by the caller.
+
+    On any error the devices and the controller are closed again (the plant and the
+    drivers stay the caller's).
+    """
+    streams = seed_streams(seed)
+    rngs = {role: np.random.default_rng(streams[role])
+            for role in ("controller", "task", "perception")}
+    controller: Controller | None = None
+    try:
         for device in devices.present().values():
             device.activate()
-        perception = _perception(scenario, registry, devices, streams["perception"])
-        description = devices.describe(scenario.period, perception.signals())
-        controller = construct(scenario.controller, "controller", registry, description)
-        opened.append(controller)
-        controller.reset(np.random.default_rng(streams["controller"]))
-        task = construct(scenario.task, "task", registry)
+        perception.reset(devices.camera.intrinsics if devices.camera else None,
+                         rngs["perception"])
+        description = devices.describe(period, perception.signals())
+        controller = make_controller(description)
+        controller.reset(rngs["controller"])
+        task = make_task()
         try:
-            task.reset(description, np.random.default_rng(streams["task"]), plant, perception)
+            task.reset(description, rngs["task"], plant, perception)
         except ConfigError as exc:  # a parameter that does not fit this rig
             raise exc.at("task") from exc
     except BaseException:
         for device in devices.present().values():
             device.close()
-        for item in reversed(opened):
-            item.close()
+        if controller is not None:
+            controller.close()
         raise
-    return Rig(plant, drivers, devices, perception, description, controller, task)
+    return Rig(plant, list(drivers), devices, perception, description, controller, task, rngs)
 
 
 def reset(rig: Rig, seed: int) -> None:
@@ -129,24 +170,9 @@ def reset(rig: Rig, seed: int) -> None:
     streams = seed_streams(seed)
     if rig.plant is not None:
         rig.plant.reset(plant_seed(seed))
+    rig.rngs = {role: np.random.default_rng(streams[role])
+                for role in ("controller", "task", "perception")}
     camera = rig.devices.camera
-    rig.perception.reset(camera.intrinsics if camera else None,
-                         np.random.default_rng(streams["perception"]))
-    rig.controller.reset(np.random.default_rng(streams["controller"]))
-    rig.task.reset(rig.description, np.random.default_rng(streams["task"]), rig.plant,
-                   rig.perception)
-
-
-def _perception(scenario: Scenario, registry: Registry, devices: DeviceSet,
-                stream: np.random.SeedSequence) -> Perception:
-    perceivers: dict[str, Perceiver] = {
-        label: construct(config, f"perception.{label}", registry)
-        for label, config in scenario.perception.items()}
-    if perceivers and devices.camera is None:
-        raise ConfigError("the scenario has perceivers but the rig has no camera; remove "
-                          "the [perception] tables or choose a rig with a camera",
-                          path="perception")
-    stage = Perception(perceivers)
-    stage.reset(devices.camera.intrinsics if devices.camera else None,
-                np.random.default_rng(stream))
-    return stage
+    rig.perception.reset(camera.intrinsics if camera else None, rig.rngs["perception"])
+    rig.controller.reset(rig.rngs["controller"])
+    rig.task.reset(rig.description, rig.rngs["task"], rig.plant, rig.perception)

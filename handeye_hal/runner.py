@@ -1,4 +1,4 @@
-"""Run a scenario: build its rig, run the loop (:mod:`handeye_hal.loop`), write the record.
+"""Run a scenario: build its rig, run its session (:mod:`handeye_hal.session`), write the record.
 
 A run always leaves a complete run directory: the log up to the last recorded tick, the
 metrics computed from it, the plots, the learned state of a learning controller and a
@@ -22,20 +22,16 @@ from tqdm import tqdm
 from handeye_hal.clock import Clock, RealTimeClock, SimulatedClock
 from handeye_hal.controller import LearnedState
 from handeye_hal.learned import load_learned, save_learned
-from handeye_hal.loop import declared_signals, run_ticks
 from handeye_hal.mcap_log import McapLog, can_messages
-from handeye_hal.plant import Steppable
-from handeye_hal.plotting import plot_standard
+from handeye_hal.products import score, write_products
 from handeye_hal.recording import RunRecorder
 from handeye_hal.registry import Registry
 from handeye_hal.rig import Rig, build, plant_seed
-from handeye_hal.runlog import RunLog
 from handeye_hal.scenario import Scenario
-from handeye_hal.signals import qualified
+from handeye_hal.session import Session
 from handeye_hal.stopping import Terminated, between_ticks, shielded, stop_signal, terminate_raises
-from handeye_hal.task import STANDARD_SIGNALS, Task
 
-__all__ = ["RunResult", "build", "plant_seed", "run_scenario", "score"]
+__all__ = ["RunResult", "build", "plant_seed", "run_scenario"]
 
 log = logging.getLogger(__name__)
 
@@ -117,7 +113,7 @@ def run_scenario(
     clock: Clock = RealTimeClock(scenario.period) if realtime else SimulatedClock(scenario.period)
     status, error = "failed", None
     rig: Rig | None = None
-    tick_times: list[float] = []
+    session: Session | None = None
     mcap: McapLog | None = None
     with terminate_raises():
         try:
@@ -126,19 +122,23 @@ def run_scenario(
                 load_learned(rig.controller, Path(learned))
                 # config.toml alone no longer reproduces the run: say where it started from
                 recorder.update_manifest(learned_from=str(Path(learned).resolve()))
-            signals = declared_signals(rig, bool(scenario.events))
-            recorder.start(signals)
+            session = Session(rig, scenario.period, events=scenario.events, sinks=[recorder],
+                              clock=clock)
+            recorder.start(session.signals)
             if scenario.recording.mcap:
-                mcap = McapLog(directory / "run.mcap", signals,
-                               (directory / "config.toml").read_text())
-            steppables: list[Steppable] = [rig.plant] if rig.plant else []
-            steppables += [d for d in rig.drivers if isinstance(d, Steppable)]
+                mcap = McapLog(directory / "run.mcap", session.signals,
+                               (directory / "config.toml").read_text(),
+                               poses=rig.plant.poses if rig.plant else None)
+                session.sinks.append(mcap)
             with _progress(scenario, progress) as bar, between_ticks() as pending:
                 clock.start()
-                for _ in run_ticks(rig, recorder, steppables, clock, scenario.period,
-                                   scenario.n_ticks, scenario.events, tick_times, mcap):
+                for _ in range(scenario.n_ticks):
+                    session.step()
                     bar.update(1)
                     pending.check()
+                    if session.finished:
+                        log.info("task finished at t = %.3f s", session.t)
+                        break
             status = "completed"
         except (KeyboardInterrupt, Terminated) as exc:
             status = _stopped(exc, recorder.rows)
@@ -161,7 +161,8 @@ def run_scenario(
                 ticks = recorder.rows
                 recorder.close(status, ticks=ticks, sim_time=ticks * scenario.period,
                                overruns=clock.overruns, realtime=realtime, error=error,
-                               metrics=metrics, tick_time=_tick_time(tick_times))
+                               metrics=metrics,
+                               tick_time=_tick_time(session.tick_times if session else []))
     return RunResult(directory, status, metrics, ticks, ticks * scenario.period,
                      recorder.wall_time, clock.overruns)
 
@@ -196,67 +197,38 @@ def _tick_time(times: list[float]) -> dict[str, float]:
             "max": float(values.max())}
 
 
-def score(task: Task, log_: RunLog) -> dict[str, float]:
-    """The task's metrics of a log, reading only the signals the task may read."""
-    own = {s.name for s in qualified("task", task.signals())}
-    view = log_.visible_to(f"task {type(task).__name__}", STANDARD_SIGNALS | task.reads | own)
-    return {k: float(v) for k, v in task.metrics(view).items()}
-
-
 def _finish(recorder: RunRecorder, rig: Rig | None, scenario: Scenario, directory: Path,
             status: str, hurry: threading.Event) -> dict[str, float]:
-    """Write what the run got to: learned state, metrics, plots. Never raises; with
-    ``hurry`` set (a second signal) the plots are left out. After a failure, what cannot
-    be written goes to run.log only: the console reports the failure itself, once."""
-    quiet = {"reported": True} if status == "failed" else {}
+    """Write what the run got to: learned state, metrics, the task's data, plots. Never
+    raises; with ``hurry`` set (a second signal) the plots are left out. After a failure,
+    what cannot be written goes to run.log only: the console reports the failure itself,
+    once."""
+    quiet = status == "failed"
+    extra = {"reported": True} if quiet else {}
     try:
         recorder.flush()
     except OSError as exc:
-        log.error("the log could not be flushed: %s", exc, extra=quiet)
+        log.error("the log could not be flushed: %s", exc, extra=extra)
     if rig is None:
         return {}
     if isinstance(rig.controller, LearnedState):
         try:
             save_learned(rig.controller, directory / "learned", status)
         except Exception as exc:  # the log and metrics matter more
-            log.warning("the learned state could not be saved: %s", exc, extra=quiet)
+            log.warning("the learned state could not be saved: %s", exc, extra=extra)
     run_log = recorder.log()
     metrics: dict[str, float] = {}
     if run_log.rows:
         try:
             metrics = score(rig.task, run_log)
         except Exception as exc:  # a short, interrupted log must not hide the run
-            log.warning("metrics could not be computed: %s", exc, extra=quiet)
+            log.warning("metrics could not be computed: %s", exc, extra=extra)
             recorder.update_manifest(metrics_error=f"{type(exc).__name__}: {exc}")
-    try:
-        recorder.write_metrics(metrics)
-    except OSError as exc:
-        log.error("metrics.json could not be written: %s", exc, extra=quiet)
-    if run_log.rows:
-        export(rig.task, run_log, directory, quiet)
     if hurry.is_set():
         log.warning("asked again to stop: the plots are left out")
-    elif scenario.recording.plots and run_log.rows > 1:
-        plots = directory / "plots"
-        try:
-            plot_standard(run_log, plots, scenario.name)
-            rig.task.plot(run_log, plots)
-        except Exception as exc:
-            log.warning("plotting failed: %s", exc, extra=quiet)
+    write_products(rig.task, run_log, directory, scenario.name, metrics,
+                   plots=scenario.recording.plots and not hurry.is_set(), quiet=quiet)
     return metrics
-
-
-def export(task: Task, run_log: RunLog, directory: Path, quiet: dict[str, bool] | None = None
-           ) -> list[Path]:
-    """Write the task's data products into ``<directory>/data``; never raises."""
-    own = {s.name for s in qualified("task", task.signals())}
-    view = run_log.visible_to(f"task {type(task).__name__}",
-                              STANDARD_SIGNALS | task.reads | own)
-    try:
-        return task.export(view, directory / "data")
-    except Exception as exc:
-        log.warning("the task's data could not be exported: %s", exc, extra=quiet or {})
-        return []
 
 
 @contextlib.contextmanager

@@ -1,10 +1,10 @@
 """Any scenario as a ``gymnasium.Env``: its plant, task and perception, the agent the controller.
 
-Each ``step`` is one tick of the loop (docs/architecture.md) with the agent in the
-controller's place: the action is sent (*act*), the task judges and gives the reward
-(``Task.reward``), the plant advances one period, the next tick is *directed* (events,
-``task.direct``) and *sensed* (devices, perception, the task's reference), and that is the
-next observation (:mod:`~handeye_hal.gym.convert`). An episode ends when the task is
+Each ``step`` is one tick of the run's :class:`~handeye_hal.session.Session` with the
+agent in the controller's place: the action finishes the tick the last observation began
+(*act*, *judge*, the reward from ``Task.reward``, *advance*), and the next tick's first
+half (*direct*, *sense*, *perceive*, *refer*) is the next observation
+(:mod:`~handeye_hal.gym.convert`). An episode ends when the task is
 finished (``terminated``) or at the scenario's duration (``truncated``).
 
 ``reset(seed=s)`` starts the rig as ``handeye run`` would with scenario seed s (plant,
@@ -23,12 +23,10 @@ import gymnasium as gym
 import numpy as np
 
 from handeye_hal.gym.convert import ActionLayout, ObservationLayout
-from handeye_hal.loop import act_and_judge, direct, sense
 from handeye_hal.overrides import apply_overrides
-from handeye_hal.plant import Steppable
 from handeye_hal.rig import Rig, build
-from handeye_hal.rig import reset as reset_rig
 from handeye_hal.scenario import Scenario, load_scenario, parse_scenario
+from handeye_hal.session import Session
 from handeye_hal.types import Observation, Reference
 
 __all__ = ["HandeyeEnv"]
@@ -76,11 +74,8 @@ class HandeyeEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         if self.observations.frame_shape is not None:
             spaces["frame"] = gym.spaces.Box(0, 255, self.observations.frame_shape, np.uint8)
         self.observation_space = gym.spaces.Dict(spaces)  # type: ignore[assignment]
-        self._steppables: list[Steppable] = [
-            *([self.rig.plant] if self.rig.plant else []),
-            *(d for d in self.rig.drivers if isinstance(d, Steppable))]
+        self.session = Session(self.rig, self.scenario.period, events=self.scenario.events)
         self._seeds = np.random.default_rng(self.scenario.seed)
-        self._t, self._applied = 0.0, 0
         self._tick: tuple[Observation, Reference] | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -89,30 +84,25 @@ class HandeyeEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         if seed is not None:
             self._seeds = np.random.default_rng(seed)
         run_seed = int(self._seeds.integers(2**31)) if seed is None else int(seed)
-        reset_rig(self.rig, run_seed)
-        self._t, self._applied = 0.0, 0
-        observation = self._sense()
-        return observation, {"t": self._t, "seed": run_seed}
+        self.session.reset(run_seed)
+        observation = self._begin()
+        return observation, {"t": self.session.t, "seed": run_seed}
 
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool,
                                                 dict[str, Any]]:
         if self._tick is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        observation, reference = self._tick
-        command = self.actions.command(action)
-        truth = act_and_judge(self.rig, observation, reference, command)
-        reward = float(self.rig.task.reward(observation, reference, truth))
-        period = self.scenario.period
-        for item in self._steppables:
-            item.step(period)
-        self._t += period
-        terminated = bool(self.rig.task.finished)
-        truncated = self._t >= self.scenario.duration - 1e-9
-        return self._sense(), reward, terminated, truncated, {"t": self._t}
+        record = self.session.finish(self.actions.command(action))
+        self._tick = None
+        reward = float(self.rig.task.reward(record.observation, record.reference,
+                                            record.truth))
+        terminated = self.session.finished
+        truncated = self.session.t >= self.scenario.duration - 1e-9
+        return self._begin(), reward, terminated, truncated, {"t": self.session.t}
 
-    def _sense(self) -> dict[str, np.ndarray]:
-        self._applied = direct(self.rig, self.scenario.events, self._applied, self._t)
-        self._tick = sense(self.rig, self._t, {})
+    def _begin(self) -> dict[str, np.ndarray]:
+        """The next tick's first half (direct, sense, perceive, refer): the observation."""
+        self._tick = self.session.begin()
         return self.observations.observe(*self._tick)
 
     def close(self) -> None:

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
@@ -126,7 +127,7 @@ class JointTrajectoryTask(Task):
     def _columns(self, log: RunLog) -> tuple[FloatArray, FloatArray, FloatArray]:
         return log["t"], log["q_ref"][:, self.joint], log["q"][:, self.joint]
 
-    def _window(self, t: FloatArray) -> FloatArray:
+    def _window(self, t: FloatArray) -> npt.NDArray[np.bool_]:
         """Boolean mask of the last ``metric_periods`` whole periods."""
         whole = math.floor((t[-1] + 1e-9) / self.period)
         periods = min(self.metric_periods, whole)

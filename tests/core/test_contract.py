@@ -106,15 +106,11 @@ def test_direct_runs_before_the_tick_is_sensed(tmp_path):
 
     rig = build(scenario)
     try:
-        from handeye_hal.clock import SimulatedClock
-        from handeye_hal.loop import run_ticks
+        from handeye_hal.session import Session
 
-        class Recorder:
-            def append(self, values):
-                pass
-
-        for _ in run_ticks(rig, Recorder(), [rig.plant], SimulatedClock(0.02), 0.02, 10, ()):
-            pass
+        session = Session(rig, 0.02)
+        for _ in range(10):
+            session.step()
         assert rig.task.seen == 0.5  # the same tick's observation saw the change
     finally:
         rig.close()

@@ -10,7 +10,6 @@ off the image centre through the perceivers it names in its class attribute
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import tempfile
 from collections.abc import Callable, Mapping
@@ -25,10 +24,14 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.params import bind_parameters
 from handeye_hal.perception import Perception
 from handeye_hal.registry import Registry, default_registry
-from handeye_hal.signals import check_values
+from handeye_hal.rig import Rig, assemble, seed_streams
+from handeye_hal.runlog import RunLog
+from handeye_hal.session import Session
+from handeye_hal.task import Task
 from handeye_hal.testing.conformance.report import Report, require
+from handeye_hal.testing.fake_controllers import IdleController
 from handeye_hal.testing.fakes import FakeArmPlant
-from handeye_hal.types import Attention, Command, Reference, RigDescription
+from handeye_hal.types import Command, Reference, RigDescription
 
 __all__ = ["check_controller", "perception_for", "rig_for"]
 
@@ -78,58 +81,53 @@ def _flat(command: Command) -> np.ndarray:
     return np.concatenate(parts)
 
 
+class _Probe(Task):
+    """The checker's task: a slow sine on every joint and the spec's target; it judges
+    nothing."""
+
+    def __init__(self, target: Any = None) -> None:
+        self.target = target
+
+    def reference(self, t: float) -> Reference:
+        return _reference(t, self.rig, self.target)
+
+    def metrics(self, log: RunLog) -> dict[str, float]:
+        return {}
+
+
 def _closed_loop(factory: Callable[..., Controller], params: dict[str, Any],
                  spec: Mapping[str, Any], seed: int, ticks: int, period: float,
                  keep: list[Controller] | None = None) -> _Run:
     """Run the controller on a fresh fake rig; ``keep`` receives it (else it is closed)."""
     requires: frozenset[str] = getattr(factory, "requires", frozenset())
     plant = rig_for(requires, int(spec.get("joints", 3)))
-    devices = plant.devices
-    controller: Controller | None = None
+    rig: Rig | None = None
     try:
-        for device in devices.present().values():
-            device.activate()
-        perception = perception_for(spec.get("perception", {}))
-        perception.reset(devices.camera.intrinsics if devices.camera else None,
-                         np.random.default_rng(0))
-        rig = devices.describe(period, perception.signals())
-        controller = factory(rig, **params)
-        rng = np.random.default_rng(seed)
-        before = json.dumps(rng.bit_generator.state, sort_keys=True)
-        controller.reset(rng)
+        rig = assemble(plant, plant.devices, perception_for(spec.get("perception", {})),
+                       period, lambda description: factory(description, **params),
+                       lambda: _Probe(spec.get("target")), seed)
+        rng = rig.rngs["controller"]
+        untouched = np.random.default_rng(seed_streams(seed)["controller"])
+        session = Session(rig, period)
         run = _Run([], [], 0, False)
-        attention: Mapping[str, Attention] = {}
-        for i in range(ticks):
-            t = i * period
-            obs = devices.observe(t)
-            features = perception(obs.frame, attention)
-            obs = dataclasses.replace(obs, features=features)
-            command = controller.step(obs, _reference(t, rig, spec.get("target")))
-            require(isinstance(command, Command), f"step returned {type(command)}")
-            if command.joints is not None:
-                require(devices.robot is not None, "joint command to a rig without a robot")
-                devices.robot.command(command.joints)  # type: ignore[union-attr]
-            if command.pressures is not None:
-                require(devices.valves is not None, "pressures sent to a rig without valves")
-                devices.valves.set_pressures(command.pressures)  # type: ignore[union-attr]
-            if command.gripper_active is not None and devices.gripper is not None:
-                devices.gripper.set_active(command.gripper_active)
-            attention = command.attention
+        for _ in range(ticks):
+            record = session.step()
+            command = record.command
             run.acted += command.joints is not None or command.pressures is not None
             run.commands.append(_flat(command))
-            run.diagnostics.append(check_values(f"controller {factory.__name__}",
-                                                controller.signals(),
-                                                controller.diagnostics()))
-            plant.step(period)
-        run.drew = json.dumps(rng.bit_generator.state, sort_keys=True) != before
+            run.diagnostics.append({k[len("ctrl."):]: v for k, v in record.values.items()
+                                    if k.startswith("ctrl.")})
+        run.drew = json.dumps(rng.bit_generator.state, sort_keys=True) != \
+            json.dumps(untouched.bit_generator.state, sort_keys=True)
         if keep is not None:
-            keep.append(controller)
-            controller = None
+            keep.append(rig.controller)
+            rig.controller = IdleController(rig.description)  # the caller closes it
         return run
     finally:
-        if controller is not None:
-            controller.close()
-        plant.close()
+        if rig is not None:
+            rig.close()
+        else:
+            plant.close()
 
 
 def _reference(t: float, rig: RigDescription, target: Any = None) -> Reference:

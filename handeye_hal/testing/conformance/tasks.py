@@ -8,7 +8,6 @@ roles it ``requires``, under a controller that sends nothing. The class attribut
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import tempfile
@@ -20,11 +19,12 @@ import numpy as np
 
 from handeye_hal.params import bind_parameters
 from handeye_hal.registry import Registry, default_registry
-from handeye_hal.signals import check_values
+from handeye_hal.rig import Rig, assemble, seed_streams
+from handeye_hal.session import Session
 from handeye_hal.task import Task
 from handeye_hal.testing.conformance.controllers import perception_for, rig_for
 from handeye_hal.testing.conformance.report import Report, require
-from handeye_hal.types import Command
+from handeye_hal.testing.fake_controllers import IdleController
 
 __all__ = ["check_task"]
 
@@ -100,9 +100,9 @@ def _equal(a: Mapping[str, float], b: Mapping[str, float]) -> bool:
 
 def _references(factory: Callable[..., Task], params: Mapping[str, Any],
                 spec: Mapping[str, Any], seed: int) -> tuple[list[np.ndarray], bool]:
-    """Direct, refer, judge (an empty command) and reward for a few ticks on a fresh
-    plant; the references, signals, ground truth and rewards seen, and whether the task
-    drew from its rng."""
+    """A few ticks of a session on a fresh plant under a controller that sends nothing;
+    the references, signals, ground truth and rewards seen, and whether the task drew
+    from its rng."""
     plant_name = getattr(factory, "plant", None)
     if isinstance(plant_name, str):
         plant_factory = default_registry.load("plants", plant_name)
@@ -112,42 +112,35 @@ def _references(factory: Callable[..., Task], params: Mapping[str, Any],
         plant = rig_for(getattr(factory, "requires", frozenset()))
     period = float(spec.get("period", 0.02))
     seen: list[np.ndarray] = []
+    rig: Rig | None = None
     try:
         plant.reset(7)
-        for device in plant.devices.present().values():
-            device.activate()
-        perception = perception_for(spec.get("perception", {}))
-        camera = plant.devices.camera
-        perception.reset(camera.intrinsics if camera else None, np.random.default_rng(0))
-        rig = plant.devices.describe(period, perception.signals())
-        task = factory(**bind_parameters(factory, dict(params), path="task"))
-        rng = np.random.default_rng(seed)
-        before = json.dumps(rng.bit_generator.state, sort_keys=True)
-        task.reset(rig, rng, plant, perception)
+        rig = assemble(plant, plant.devices, perception_for(spec.get("perception", {})),
+                       period, IdleController,
+                       lambda: factory(**bind_parameters(factory, dict(params), path="task")),
+                       seed)
+        task = rig.task
+        untouched = np.random.default_rng(seed_streams(seed)["task"])
+        session = Session(rig, period)
         for i in range(20):
-            t = i * period
-            task.direct(t)
-            reference = task.reference(t)
-            values = check_values(f"task {factory.__name__}", task.signals(),
-                                  task.diagnostics())
-            parts = [getattr(reference, k) for k in ("q", "dq", "ddq", "target")]
-            observation = plant.devices.observe(t)
-            features = perception(observation.frame, None)
-            if features:
-                observation = dataclasses.replace(observation, features=features)
-            truth = plant.truth()
-            task.judge(observation, reference, Command(), truth)
-            parts += [*values.values(), *truth.values()]  # the scene it set up
+            record = session.step()  # the idle controller: the task's scene as it set it up
+            parts = [getattr(record.reference, k) for k in ("q", "dq", "ddq", "target")]
+            parts += [v for k, v in record.values.items()
+                      if k.startswith(("task.", "truth."))]
             if type(task).reward is not Task.reward:  # (only the Gymnasium adapter needs one)
-                reward = float(task.reward(observation, reference, truth))
+                reward = float(task.reward(record.observation, record.reference,
+                                           record.truth))
                 require(math.isfinite(reward), f"reward {reward} at tick {i}")
                 parts.append(reward)
             seen.append(np.concatenate([np.zeros(0)] + [np.ravel(p) for p in parts
                                                         if p is not None]))
-            plant.step(period)
-        drew = json.dumps(rng.bit_generator.state, sort_keys=True) != before
+        drew = json.dumps(rig.rngs["task"].bit_generator.state, sort_keys=True) != \
+            json.dumps(untouched.bit_generator.state, sort_keys=True)
     finally:
-        plant.close()
+        if rig is not None:
+            rig.close()
+        else:
+            plant.close()
     return seen, drew
 
 
