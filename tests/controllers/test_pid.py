@@ -3,7 +3,7 @@ import pytest
 
 from handeye_controllers.pid import PIDPressureController
 from handeye_hal.errors import ConfigError
-from handeye_hal.testing import FakeArmPlant
+from handeye_hal.testing import FakeArmPlant, session_on
 from handeye_hal.types import JointState, Observation, Reference
 
 
@@ -15,16 +15,12 @@ def rig():
 
 
 def closed_loop(plant, controller, reference, seconds, dt=0.02):
-    robot, valves = plant.devices.robot, plant.devices.valves
-    robot.activate()
-    valves.activate()
-    for i in range(int(seconds / dt)):
-        t = i * dt
-        obs = Observation(t=t, joints=robot.read_state(), pressures=valves.read_pressures())
-        command = controller.step(obs, reference(t))
-        valves.set_pressures(command.pressures)
-        plant.step(dt)
-    return robot.read_state().q
+    """The controller following ``reference`` (a function of t) on the fake for ``seconds``;
+    the joint angles at the end."""
+    session = session_on(plant, lambda description: controller, reference, dt)
+    for _ in range(round(seconds / dt)):
+        session.step()
+    return plant.devices.robot.read_state().q
 
 
 def test_pid_reaches_a_step_with_constant_total_pressure(rig):
@@ -43,9 +39,15 @@ def test_anti_windup_bounds_the_integral_and_recovers(rig):
     controller = PIDPressureController(rig.devices.describe(0.02), kp=4e5, ki=4e5, kd=1e4,
                                        total_pressure=5e5, integral_limit=1e5)
     unreachable = np.array([1.45, 0.0])  # beyond what the pressures can reach on the fake
-    closed_loop(rig, controller, lambda t: Reference(t=t, q=unreachable), 6.0)
-    assert controller.diagnostics()["integral_max"] <= 1e5 + 1e-6
-    q = closed_loop(rig, controller, lambda t: Reference(t=t, q=np.zeros(2)), 6.0)
+    wound = []
+
+    def reference(t):
+        if t >= 6.0 and not wound:
+            wound.append(controller.diagnostics()["integral_max"])
+        return Reference(t=t, q=unreachable if t < 6.0 else np.zeros(2))
+
+    q = closed_loop(rig, controller, reference, 12.0)
+    assert wound[0] <= 1e5 + 1e-6
     np.testing.assert_allclose(q, 0.0, atol=0.02)
 
 

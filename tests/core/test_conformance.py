@@ -74,6 +74,105 @@ def test_checker_catches_a_controller_with_wrong_shapes():
     assert any("valid commands" in p for p in report.problems)
 
 
+def test_checker_catches_a_gripper_command_the_runner_refuses():
+    """The checker drives the runner's own tick: a gripper switched on a rig without a
+    gripper is refused there too (it was skipped silently)."""
+    from handeye_hal.controller import Controller
+    from handeye_hal.types import Command, CommandMode, JointCommand
+
+    class Gripping(Controller):
+        requires = frozenset({"robot"})
+
+        def reset(self, rng):
+            pass
+
+        def step(self, observation, reference):
+            return Command(joints=JointCommand(CommandMode.POSITION, reference.q),
+                           gripper_active=True)
+
+    report = check_controller(Gripping)
+    assert any("gripper the rig does not have" in p for p in report.problems), \
+        report.problems
+
+
+def test_checker_catches_a_decision_that_is_not_a_command():
+    from handeye_hal.controller import Controller
+
+    class Sloppy(Controller):
+        requires = frozenset({"robot"})
+
+        def reset(self, rng):
+            pass
+
+        def step(self, observation, reference):
+            return reference.q
+
+    report = check_controller(Sloppy)
+    assert any("is a ndarray, not a Command" in p for p in report.problems), report.problems
+
+
+ORDER: list[str] = []
+
+
+def _ordered_task():
+    from handeye_hal.tasks.trajectory import JointTrajectoryTask
+
+    class Ordered(JointTrajectoryTask):
+        """Notes the order of its calls in ORDER."""
+
+        def direct(self, t):
+            ORDER.append("direct")
+            super().direct(t)
+
+        def reference(self, t):
+            ORDER.append("reference")
+            return super().reference(t)
+
+        def judge(self, *args):
+            ORDER.append("judge")
+            super().judge(*args)
+
+        def diagnostics(self):
+            ORDER.append("diagnostics")
+            return super().diagnostics()
+
+    Ordered.__module__, Ordered.__qualname__ = __name__, "Ordered"
+    return Ordered
+
+
+Ordered = _ordered_task()
+
+
+def test_the_task_checker_asks_for_the_reference_after_sensing(monkeypatch):
+    """The runner's order: direct, sense, refer, decide, act, judge, diagnostics."""
+    from handeye_hal.testing import check_task
+
+    order = ORDER
+    order.clear()
+    from handeye_hal.testing.fakes import FakeRobot
+
+    read = FakeRobot.read_state
+
+    def sensed(self):
+        order.append("sense")
+        return read(self)
+
+    monkeypatch.setattr(FakeRobot, "read_state", sensed)
+    check_task(Ordered).raise_for_problems()
+    ticks, tick = [], []
+    for step in order:
+        if step == "direct" and tick:
+            ticks.append(tick)
+            tick = []
+        tick.append(step)
+    assert len(ticks) > 50  # the run and the checker's own sessions
+    for steps in ticks:
+        if "reference" in steps:
+            assert "sense" in steps[:steps.index("reference")], steps
+        if "diagnostics" in steps:
+            assert "judge" in steps[:steps.index("diagnostics")], steps
+
+
 def spied(cls, *interfaces):
     """A subclass of ``cls`` that records which of the interfaces' public methods run."""
     calls = set()

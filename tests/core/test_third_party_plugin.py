@@ -98,3 +98,15 @@ def test_third_party_controller_is_listed_and_runs(installed, tmp_path):
     checked = subprocess.run([sys.executable, "-m", "handeye_hal.cli", "check", "bang-bang"],
                              env=env, capture_output=True, text=True, check=False)
     assert checked.returncode == 0, checked.stdout + checked.stderr
+
+
+def test_the_tutorials_session_test_runs(installed):
+    """Section 4 of docs/writing-a-plugin.md, as written there."""
+    _, env = installed
+    text = (REPO / "docs" / "writing-a-plugin.md").read_text()
+    section = text[text.index("## 4. Test it"):]
+    code = section[section.index("```python\n") + 10:]
+    code = code[:code.index("```")]
+    result = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                            text=True, check=False)
+    assert result.returncode == 0, result.stderr

@@ -25,12 +25,11 @@ from handeye_hal.params import bind_parameters
 from handeye_hal.perception import Perception
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.rig import Rig, assemble, seed_streams
-from handeye_hal.runlog import RunLog
 from handeye_hal.session import Session
-from handeye_hal.task import Task
 from handeye_hal.testing.conformance.report import Report, require
 from handeye_hal.testing.fake_controllers import IdleController
 from handeye_hal.testing.fakes import FakeArmPlant
+from handeye_hal.testing.sessions import ReferenceTask
 from handeye_hal.types import Command, Reference, RigDescription
 
 __all__ = ["check_controller", "perception_for", "rig_for"]
@@ -81,20 +80,6 @@ def _flat(command: Command) -> np.ndarray:
     return np.concatenate(parts)
 
 
-class _Probe(Task):
-    """The checker's task: a slow sine on every joint and the spec's target; it judges
-    nothing."""
-
-    def __init__(self, target: Any = None) -> None:
-        self.target = target
-
-    def reference(self, t: float) -> Reference:
-        return _reference(t, self.rig, self.target)
-
-    def metrics(self, log: RunLog) -> dict[str, float]:
-        return {}
-
-
 def _closed_loop(factory: Callable[..., Controller], params: dict[str, Any],
                  spec: Mapping[str, Any], seed: int, ticks: int, period: float,
                  keep: list[Controller] | None = None) -> _Run:
@@ -105,7 +90,7 @@ def _closed_loop(factory: Callable[..., Controller], params: dict[str, Any],
     try:
         rig = assemble(plant, plant.devices, perception_for(spec.get("perception", {})),
                        period, lambda description: factory(description, **params),
-                       lambda: _Probe(spec.get("target")), seed)
+                       lambda: _probe(spec.get("target")), seed)
         rng = rig.rngs["controller"]
         untouched = np.random.default_rng(seed_streams(seed)["controller"])
         session = Session(rig, period)
@@ -128,6 +113,12 @@ def _closed_loop(factory: Callable[..., Controller], params: dict[str, Any],
             rig.close()
         else:
             plant.close()
+
+
+def _probe(target: Any) -> ReferenceTask:
+    """The checker's task: a slow sine on every joint and the spec's target."""
+    task = ReferenceTask(lambda t: _reference(t, task.rig, target))
+    return task
 
 
 def _reference(t: float, rig: RigDescription, target: Any = None) -> Reference:
