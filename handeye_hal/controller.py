@@ -40,11 +40,16 @@ class Controller(ABC):
     """
 
     requires: frozenset[str] = frozenset()
+    needs_reference: Mapping[str, str | None] = {}
+    """The reference fields :meth:`step` reads, name -> unit (None: any unit, e.g. the
+    joint vector ``q``); the task must declare each (``Task.reference_fields``), or the rig
+    is refused when it is built (:mod:`handeye_hal.references`)."""
     conformance: Mapping[str, Any] = {}
     """How the conformance checker builds this controller's fake rig: ``joints`` (count),
     ``perception`` (label -> perceiver table, e.g. ``{"object": {"name": "blob"}}``),
-    ``parameters`` (values for a quick check) and ``target`` (the ``Reference.target``
-    to give, for a controller that reads one of its own form)."""
+    ``parameters`` (values for a quick check) and ``reference`` (field name -> value, for
+    each named field in ``needs_reference``; the checker gives ``q``, ``dq``, ``ddq``
+    itself, a slow sine)."""
 
     def __init__(self, rig: RigDescription) -> None:
         missing = self.requires - rig.capabilities

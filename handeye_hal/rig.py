@@ -20,6 +20,7 @@ from handeye_hal.driver import Driver
 from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import DeviceSet, Plant, Steppable
+from handeye_hal.references import check_needs
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.scenario import PluginConfig, Scenario
 from handeye_hal.task import Task
@@ -132,7 +133,8 @@ def assemble(plant: Plant | None, devices: DeviceSet, perception: Perception, pe
              drivers: Sequence[Driver] = ()) -> Rig:
     """The one rig factory: activate ``devices``, reset ``perception`` on the camera, describe
     the rig, then build and reset the controller and the task, each from its seed stream of
-    scenario seed ``seed`` (:func:`seed_streams`). The plant is reset by the caller.
+    scenario seed ``seed`` (:func:`seed_streams`), and check that the task's reference
+    fields offer what the controller reads. The plant is reset by the caller.
 
     On any error the devices and the controller are closed again (the plant and the
     drivers stay the caller's).
@@ -154,6 +156,8 @@ def assemble(plant: Plant | None, devices: DeviceSet, perception: Perception, pe
             task.reset(description, rngs["task"], plant, perception)
         except ConfigError as exc:  # a parameter that does not fit this rig
             raise exc.at("task") from exc
+        check_needs(type(controller).__name__, controller.needs_reference,
+                    type(task).__name__, task.reference_fields())
     except BaseException:
         for device in devices.present().values():
             device.close()

@@ -33,6 +33,7 @@ from handeye_hal.clock import Clock
 from handeye_hal.errors import DeviceOperationError, HandeyeError
 from handeye_hal.events import Event
 from handeye_hal.plant import DeviceSet
+from handeye_hal.references import check_reference, field_values, named_fields
 from handeye_hal.rig import Rig
 from handeye_hal.rig import reset as reset_rig
 from handeye_hal.signals import Signal, check_values
@@ -118,6 +119,7 @@ class Session:
         self.tick_times: list[float] = []
         """Each tick's wall time from its start to the clock's wait [s]."""
         self._published = _published(rig)
+        self._fields = rig.task.reference_fields()
         self._index, self._applied = 0, 0
         self._attention: Mapping[str, Attention] = {}
         self._pending: _Pending | None = None
@@ -141,6 +143,7 @@ class Session:
         """Start a new episode as :func:`~handeye_hal.rig.build` would for scenario seed
         ``seed`` (plant, perception, controller and task from that seed's streams)."""
         reset_rig(self.rig, seed)
+        self._fields = self.rig.task.reference_fields()
         self._index, self._applied = 0, 0
         self._attention = {}
         self._pending = None
@@ -164,6 +167,7 @@ class Session:
         if features:
             observation = dataclasses.replace(observation, features=features)
         reference = rig.task.reference(t)
+        check_reference(f"task {type(rig.task).__name__}", self._fields, reference)
         self._pending = _Pending(started, observation, reference)
         return observation, reference
 
@@ -212,6 +216,7 @@ class Session:
         values = standard_values(t, observation, reference, command, rig.description)
         if self.events:
             values["events"] = float(self._applied)
+        values.update(field_values(reference, named_fields(self._fields)))
         for label, found in observation.features.items():
             values.update((f"features.{label}.{k}", v) for k, v in found.items())
         for prefix, owner, signals, source in self._published:

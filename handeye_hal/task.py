@@ -105,6 +105,15 @@ class Task(ABC):
         raise NotImplementedError(f"{type(self).__name__} declares no reward: the "
                                   "Gymnasium adapter needs one (Task.reward)")
 
+    def reference_fields(self) -> tuple[Signal, ...]:
+        """The fields of every :meth:`reference` this task gives, declared like signals
+        (name, unit, shape, meaning), valid after :meth:`reset`. ``q``, ``dq`` and ``ddq``
+        name the joint-space slots (shape (n_joints,)); any other name is an entry of
+        ``Reference.fields``, logged as ``ref.<name>``. Every declared field is given every
+        tick (NaN where there is no value); episode or trial changes are fields too, never
+        inferred from other values. The default: none."""
+        return ()
+
     def signals(self) -> tuple[Signal, ...]:
         """The signals :meth:`diagnostics` gives every tick (recorded as ``task.<name>``)."""
         return ()

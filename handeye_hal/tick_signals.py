@@ -1,9 +1,9 @@
 """The signals every run records besides the plug-ins' own: their declarations and values.
 
 ``t``, ``q``, ``dq``, ``q_ref``, ``u``, ``u_mode``, ``p``, ``p_cmd``, ``frame.*``, ``gripper``
-and ``events``, then the perception stage's features and the ``ctrl.*``, ``task.*`` and
-``truth.*`` families (:func:`declared_signals`); :func:`standard_values` gives the runner's
-own of one tick.
+and ``events``, then the perception stage's features, the task's named reference fields
+(``ref.*``) and the ``ctrl.*``, ``task.*`` and ``truth.*`` families
+(:func:`declared_signals`); :func:`standard_values` gives the runner's own of one tick.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from handeye_hal.references import named_fields
 from handeye_hal.rig import Rig
 from handeye_hal.signals import Signal, qualified
 from handeye_hal.types import Command, CommandMode, Observation, Reference, RigDescription
@@ -29,7 +30,7 @@ def _joint_unit(units: tuple[str, ...], suffix: str = "") -> str:
 
 
 def declared_signals(rig: Rig, events: bool) -> tuple[Signal, ...]:
-    """Every signal of the run: the runner's own, features, ctrl.*, task.*, truth.*."""
+    """Every signal of the run: the runner's own, features, ref.*, ctrl.*, task.*, truth.*."""
     d = rig.description
     out = [Signal("t", "s", "simulated time of the tick")]
     if d.n_joints:
@@ -55,6 +56,7 @@ def declared_signals(rig: Rig, events: bool) -> tuple[Signal, ...]:
     if events:
         out.append(Signal("events", "1", "number of scenario events applied so far"))
     out += rig.perception.qualified_signals()
+    out += qualified("ref", named_fields(rig.task.reference_fields()))
     out += qualified("ctrl", rig.controller.signals())
     out += qualified("task", rig.task.signals())
     if rig.plant is not None:

@@ -282,28 +282,47 @@ class Observation:
 
 @dataclass(frozen=True)
 class Reference:
-    """What the task wants at one tick.
+    """What the task wants at one tick: typed fields the task declares
+    (:meth:`~handeye_hal.task.Task.reference_fields`, name, unit, shape, meaning).
 
     Attributes
     ----------
     t : float
         Time [s].
     q, dq, ddq : ndarray, shape (n_joints,), or None
-        Desired joint trajectory [rad, rad/s, rad/s^2] when the task is joint-space.
-    target : ndarray or None
-        Task-specific goal (e.g. a desired image feature vector), documented by the task.
+        Desired joint trajectory [rad, rad/s, rad/s^2; m for prismatic joints] when the task
+        is joint-space (declared as the fields ``q``, ``dq``, ``ddq``).
+    fields : mapping of str to ndarray
+        Every other declared field by name, e.g. ``goal_position`` (2,) [px]; read one as
+        ``reference["goal_position"]``. NaN where the task has no value this tick.
     """
 
     t: float
     q: FloatArray | None = None
     dq: FloatArray | None = None
     ddq: FloatArray | None = None
-    target: FloatArray | None = None
+    fields: Mapping[str, Any] = field(default_factory=dict)
+    """Given as numbers or arrays, kept as read-only float arrays (read them with
+    ``reference[name]``)."""
 
     def __post_init__(self) -> None:
-        for name in ("q", "dq", "ddq", "target"):
+        for name in ("q", "dq", "ddq"):
             if getattr(self, name) is not None:
                 _freeze(self, name)
+        object.__setattr__(self, "fields", {name: frozen_array(value, name=name)
+                                            for name, value in self.fields.items()})
+
+    def __getitem__(self, name: str) -> FloatArray:
+        try:
+            value: FloatArray = self.fields[name]  # frozen in __post_init__
+            return value
+        except KeyError:
+            raise KeyError(f"the reference has no field {name!r} (it has: "
+                           f"{', '.join(self.fields) or 'none'}); declare it in the task's "
+                           "reference_fields() and the controller's needs_reference") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.fields
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ Numpy only (no Gymnasium), so the ``policy`` controller can use it on any rig.
 Observation: a dict of float32 arrays, one per declared quantity the controller may see
 (never the truth): ``q``, ``dq`` (joints), ``p`` (pressures),
 ``features.<label>.<name>`` (the perception stage's), ``reference.q``, ``reference.dq`` and
-``reference.target`` (what the task wants, when it says), and optionally ``frame``
+``reference.<field>`` for every other field the task declares (what it wants), and
+optionally ``frame``
 (uint8). NaN (a lost feature, an encoder without velocities) becomes 0: agents need
 finite inputs; the features' own flags (``visible``, ``target_visible``) say what was
 seen.
@@ -17,13 +18,15 @@ pressures [Pa] within the valves' range, then joint set-points within the limits
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
+from handeye_hal.references import JOINT_SLOTS
+from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
     CommandMode,
@@ -44,9 +47,11 @@ class ObservationLayout:
     frame_shape: tuple[int, ...] | None
 
     @classmethod
-    def of(cls, rig: RigDescription, reference: Reference, frames: bool) -> ObservationLayout:
-        """The layout of ``rig``, with the reference fields the task gives (``reference``
-        is one of its references) and the camera frame if ``frames``."""
+    def of(cls, rig: RigDescription, fields: Sequence[Signal], frames: bool
+           ) -> ObservationLayout:
+        """The layout of ``rig``, with the task's declared reference ``fields``
+        (:meth:`~handeye_hal.task.Task.reference_fields`: ``q`` and ``dq`` of the joint
+        slots, every named field) and the camera frame if ``frames``."""
         shapes: dict[str, tuple[int, ...]] = {}
         if rig.n_joints:
             shapes["q"] = shapes["dq"] = (rig.n_joints,)
@@ -55,12 +60,9 @@ class ObservationLayout:
         for label, signals in rig.features.items():
             for signal in signals:
                 shapes[f"features.{label}.{signal.name}"] = tuple(signal.shape)
-        for name in ("q", "dq"):
-            field = getattr(reference, name)
-            if field is not None:
-                shapes[f"reference.{name}"] = field.shape
-        if reference.target is not None:
-            shapes["reference.target"] = reference.target.shape
+        for signal in fields:
+            if signal.name != "ddq":  # (the acceleration is left out, as it always was)
+                shapes[f"reference.{signal.name}"] = tuple(signal.shape)
         frame = None
         if frames and rig.camera is not None:
             frame = rig.camera.image_shape
@@ -89,7 +91,8 @@ class ObservationLayout:
         if key.startswith("features."):
             _, label, name = key.split(".", 2)
             return observation.features.get(label, {}).get(name, np.nan)
-        field = getattr(reference, key.split(".", 1)[1])
+        name = key.split(".", 1)[1]
+        field = getattr(reference, name) if name in JOINT_SLOTS else reference.fields.get(name)
         return field if field is not None else np.nan
 
 

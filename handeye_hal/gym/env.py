@@ -60,8 +60,8 @@ class HandeyeEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
         self.rig: Rig = build(self.scenario)
         try:
             self.actions = ActionLayout.of(self.rig.description, joint_mode)
-            reference = self.rig.task.reference(0.0)
-            self.observations = ObservationLayout.of(self.rig.description, reference, frames)
+            self.observations = ObservationLayout.of(
+                self.rig.description, self.rig.task.reference_fields(), frames)
         except BaseException:
             self.rig.close()
             raise

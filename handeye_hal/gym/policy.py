@@ -20,6 +20,8 @@ import numpy as np
 from handeye_hal.controller import Controller
 from handeye_hal.errors import ConfigError
 from handeye_hal.gym.convert import ActionLayout, ObservationLayout
+from handeye_hal.references import JOINT_SLOTS
+from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 
 __all__ = ["PolicyController", "load_policy"]
@@ -80,6 +82,15 @@ class PolicyController(Controller):
     def step(self, observation: Observation, reference: Reference) -> Command:
         assert self._policy is not None
         if self._layout is None:  # the reference fields are known with the first one
-            self._layout = ObservationLayout.of(self.rig, reference, frames=False)
+            self._layout = ObservationLayout.of(self.rig, _given_fields(reference),
+                                                frames=False)
         action = self._policy(self._layout.observe(observation, reference))
         return self.actions.command(np.asarray(action, dtype=float))
+
+
+def _given_fields(reference: Reference) -> tuple[Signal, ...]:
+    """The fields ``reference`` carries, by name and shape (the layout needs no units)."""
+    joints = [Signal(name, "", "", value.shape) for name in JOINT_SLOTS
+              if (value := getattr(reference, name)) is not None]
+    return (*joints, *(Signal(name, "", "", np.shape(value))
+                       for name, value in reference.fields.items()))

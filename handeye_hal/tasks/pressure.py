@@ -1,6 +1,6 @@
 """Open-loop pressure programmes for pneumatic joints (thesis figures 6.3 and 6.5b).
 
-The programme is sent as ``Reference.target`` (pressures [Pa], one per valve channel;
+The programme is sent as the reference field ``pressures`` ([Pa], one per valve channel;
 channels ordered agonist, antagonist joint by joint) to an open-loop controller.
 """
 
@@ -18,7 +18,9 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.plotting import time_plot, xy_plot
+from handeye_hal.references import pressure_field
 from handeye_hal.runlog import RunLog
+from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Observation, Reference, RigDescription
 from handeye_hal.units import Pascals, Seconds
@@ -151,6 +153,9 @@ class PressureHysteresisTask(Task):
                truth: Mapping[str, FloatArray]) -> float:
         return 0.0
 
+    def reference_fields(self) -> tuple[Signal, ...]:
+        return (pressure_field(self.rig, "the pressure programme, sent open loop"),)
+
     def reference(self, t: float) -> Reference:
         self._finished = t >= self._phases[-1]
         half = 0.5 * self.total
@@ -159,7 +164,7 @@ class PressureHysteresisTask(Task):
         p[2 * self.joint] = half + 0.5 * dp
         p[2 * self.joint + 1] = half - 0.5 * dp
         low, high = self.rig.pressure_range
-        return Reference(t=t, target=np.clip(p, low, high))
+        return Reference(t=t, fields={"pressures": np.clip(p, low, high)})
 
     @property
     def finished(self) -> bool:

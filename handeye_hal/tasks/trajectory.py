@@ -15,7 +15,9 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.plotting import time_plot, xy_plot
+from handeye_hal.references import joint_fields
 from handeye_hal.runlog import RunLog
+from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.tasks.metrics import tracking_metrics
 from handeye_hal.types import Observation, Reference, RigDescription
@@ -116,6 +118,9 @@ class JointTrajectoryTask(Task):
         if observation.joints is None or reference.q is None:
             return 0.0
         return -abs(float(reference.q[self.joint] - observation.joints.q[self.joint]))
+
+    def reference_fields(self) -> tuple[Signal, ...]:
+        return joint_fields(self.rig)
 
     def reference(self, t: float) -> Reference:
         q = np.full(self._n, self.hold)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from types import MappingProxyType
 from typing import Annotated
 
 import numpy as np
@@ -35,6 +36,7 @@ class ProportionalJointController(Controller):
     """
 
     requires = frozenset({"robot"})
+    needs_reference = MappingProxyType({"q": None, "dq": None})
 
     def __init__(self, rig: RigDescription, *, gain: Annotated[float, Unit("1/s")] = 5.0
                  ) -> None:

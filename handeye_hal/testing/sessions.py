@@ -16,14 +16,16 @@ without a scenario file.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from handeye_hal.controller import Controller
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
+from handeye_hal.references import joint_fields
 from handeye_hal.rig import assemble
 from handeye_hal.runlog import RunLog
 from handeye_hal.session import Session
+from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Reference, RigDescription
 
@@ -32,10 +34,20 @@ __all__ = ["ReferenceTask", "session_on"]
 
 class ReferenceTask(Task):
     """A task that only wants: ``reference(t)`` from a function of time [s]; it judges
-    nothing and has no metrics."""
+    nothing and has no metrics.
 
-    def __init__(self, reference: Callable[[float], Reference]) -> None:
+    ``fields`` declares what the references carry: joint slots by name (``"q"``, ``"dq"``,
+    ``"ddq"``, in the rig's joint shape [rad]) or whole declarations (:class:`Signal`).
+    """
+
+    def __init__(self, reference: Callable[[float], Reference],
+                 fields: Sequence[str | Signal] = ("q",)) -> None:
         self._reference = reference
+        self._fields = tuple(fields)
+
+    def reference_fields(self) -> tuple[Signal, ...]:
+        joints = {s.name: s for s in joint_fields(self.rig)}
+        return tuple(joints[f] if isinstance(f, str) else f for f in self._fields)
 
     def reference(self, t: float) -> Reference:
         return self._reference(t)
@@ -46,12 +58,13 @@ class ReferenceTask(Task):
 
 def session_on(plant: Plant, make_controller: Callable[[RigDescription], Controller],
                reference: Callable[[float], Reference] | Task, period: float = 0.02, *,
-               perception: Perception | None = None, seed: int = 0) -> Session:
+               fields: Sequence[str | Signal] = ("q",), perception: Perception | None = None,
+               seed: int = 0) -> Session:
     """A :class:`Session` on ``plant`` (as it is: not reset) with the controller
     ``make_controller(description)`` following ``reference`` (a task, or a function of
-    time for a :class:`ReferenceTask`); streams from scenario seed ``seed``. Close it with
-    ``session.rig.close()`` (which closes the plant too)."""
-    task = reference if isinstance(reference, Task) else ReferenceTask(reference)
+    time for a :class:`ReferenceTask` declaring ``fields``); streams from scenario seed
+    ``seed``. Close it with ``session.rig.close()`` (which closes the plant too)."""
+    task = reference if isinstance(reference, Task) else ReferenceTask(reference, fields)
     rig = assemble(plant, plant.devices, perception or Perception(), period,
                    make_controller, lambda: task, seed)
     return Session(rig, period)

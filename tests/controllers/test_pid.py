@@ -17,7 +17,8 @@ def rig():
 def closed_loop(plant, controller, reference, seconds, dt=0.02):
     """The controller following ``reference`` (a function of t) on the fake for ``seconds``;
     the joint angles at the end."""
-    session = session_on(plant, lambda description: controller, reference, dt)
+    session = session_on(plant, lambda description: controller, reference, dt,
+                         fields=("q", "dq"))
     for _ in range(round(seconds / dt)):
         session.step()
     return plant.devices.robot.read_state().q
@@ -27,7 +28,7 @@ def test_pid_reaches_a_step_with_constant_total_pressure(rig):
     controller = PIDPressureController(rig.devices.describe(0.02), kp=4e5, ki=4e5, kd=1e4,
                                        total_pressure=5e5)
     target = np.array([0.4, -0.3])
-    q = closed_loop(rig, controller, lambda t: Reference(t=t, q=target), 8.0)
+    q = closed_loop(rig, controller, lambda t: Reference(t=t, q=target, dq=np.zeros(2)), 8.0)
     np.testing.assert_allclose(q, target, atol=0.01)  # rad: the integral removes the offset
     p = controller.step(Observation(t=8.0, joints=JointState(8.0, q, np.zeros(2))),
                         Reference(t=8.0, q=target)).pressures
@@ -44,7 +45,7 @@ def test_anti_windup_bounds_the_integral_and_recovers(rig):
     def reference(t):
         if t >= 6.0 and not wound:
             wound.append(controller.diagnostics()["integral_max"])
-        return Reference(t=t, q=unreachable if t < 6.0 else np.zeros(2))
+        return Reference(t=t, q=unreachable if t < 6.0 else np.zeros(2), dq=np.zeros(2))
 
     q = closed_loop(rig, controller, reference, 12.0)
     assert wound[0] <= 1e5 + 1e-6

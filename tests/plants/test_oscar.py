@@ -270,7 +270,8 @@ def test_the_goal_image_is_what_the_camera_sees_from_the_grasp_position():
     task = PositioningTask(goals=2)
     task.reset(camera_rig(plant, 0.04, perception), np.random.default_rng(0), plant, perception)
     task.direct(0.0)  # the goal image is measured with the first goal
-    x_d, y_d, area_d = task.reference(0.0).target
+    reference = task.reference(0.0)
+    (x_d, y_d), area_d = reference["goal_position"], reference["goal_area"]
     assert math.hypot(x_d, y_d) > 40  # the optical-centre offset: not the image centre
     for x, y in ((0.7, 0.2), (0.85, -0.3)):
         plant.place_object(x, y)
@@ -321,7 +322,7 @@ def approach(controller, plant, moves):
     """Let ``controller`` make ``moves`` moves on ``plant``, each finished before the next."""
     from handeye_hal.types import JointState, Observation, Reference
 
-    reference = Reference(t=0.0, target=np.array([0.0, 0.0, 11000.0]))
+    reference = Reference(t=0.0, fields={"goal_position": (0.0, 0.0), "goal_area": 11000.0})
     made = 0
     while made < moves:
         plant.step(0.04)  # a new frame, exposed at rest

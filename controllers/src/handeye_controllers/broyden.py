@@ -19,6 +19,7 @@ import numpy as np
 
 from handeye_controllers.gpr.pretraining import load_pretraining
 from handeye_controllers.image_servo import (
+    GOAL_FIELDS,
     TARGET_FEATURES,
     ImageGoal,
     finite,
@@ -51,8 +52,9 @@ class BroydenController(Controller):
     """
 
     requires = frozenset({"valves", "camera"})
+    needs_reference = GOAL_FIELDS
     conformance = MappingProxyType({
-        "joints": 2, "target": (0.0, 0.0, 0.0),
+        "joints": 2, "reference": {"target_index": 0.0, "desired_position": (0.0, 0.0)},
         "perception": {"scene": {"name": "template", "block": 24, "target_block": 16,
                                  "target_search": 8, "targets": [[20.0, 12.0]],
                                  "min_score": 0.5}}})

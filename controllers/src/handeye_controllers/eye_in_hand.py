@@ -1,13 +1,14 @@
 """The learning eye-in-hand positioning controller of thesis chapter 4.
 
 A network ``(x, y, A, θ2, θ3) → (Δθ1, Δθ2, Δθ3)`` with 27 hidden units moves the camera
-in the hand over the object: the goal ``ξd = Reference.target = (x_d, y_d, A_d)`` is the
-object's image position [px from the image centre] and area [px] seen from the grasping
-position (the lens's optical-centre offset puts it some 50 px off the image centre). The
-network sees the image error ``(x − x_d, y − y_d, A/A_d − 1)``. Whenever the arm stands
-still and a new frame has arrived, the blob features of the perception stage (a ``blob``
-perceiver, label ``perceiver``) are read and the network's joint rotation is sent as an
-interruptible set-point.
+in the hand over the object: the goal ξd = (x_d, y_d, A_d), the reference fields
+``goal_position`` (x_d, y_d) and ``goal_area`` A_d, is the object's image position [px
+from the image centre] and area [px^2] seen from the grasping position (the lens's
+optical-centre offset puts it some 50 px off the image centre). The network sees the
+image error ``(x − x_d, y − y_d, A/A_d − 1)``. Whenever the arm stands still and a new
+frame has arrived, the blob features of the perception stage (a ``blob`` perceiver, label
+``perceiver``) are read and the network's joint rotation is sent as an interruptible
+set-point.
 
 Learning samples come from the moves themselves by *input adjustment* (eq. 4.3): a move
 Δθ took the observation ξ[i] to ξ[i+1]; had the object been at
@@ -61,8 +62,8 @@ __all__ = ["EyeInHandController", "rotate"]
 
 STEP_SCALE = 0.5
 """Network outputs are Δθ / STEP_SCALE [rad]."""
-DEFAULT_GOAL = np.array([0.0, 0.0, 10000.0])
-"""ξd when the task gives none: the object at the image centre, 10000 px large."""
+GOAL_FIELDS = MappingProxyType({"goal_position": "px", "goal_area": "px^2"})
+"""The reference fields of the goal ξd, with their units (``needs_reference``)."""
 SAME_MOVE = 0.02
 """A move counts as the one commanded when every joint ended within this of its
 set-point [rad] (positioning errors are a fraction of it)."""
@@ -119,7 +120,10 @@ class EyeInHandController(Controller, LearnedState):
     """
 
     requires = frozenset({"robot", "camera"})
-    conformance = MappingProxyType({"perception": {"object": {"name": "blob"}}})
+    needs_reference = GOAL_FIELDS
+    conformance = MappingProxyType({
+        "perception": {"object": {"name": "blob"}},
+        "reference": {"goal_position": (0.0, 0.0), "goal_area": 10000.0}})
 
     def __init__(self, rig: RigDescription, *, hidden: int = 27,
                  granularity: tuple[int, ...] = (24,), null_samples: bool = True,
@@ -212,8 +216,7 @@ class EyeInHandController(Controller, LearnedState):
     def step(self, observation: Observation, reference: Reference) -> Command:
         assert observation.joints is not None and observation.frame is not None
         frame, joints = observation.frame, observation.joints
-        goal = reference.target if reference.target is not None and \
-            reference.target.size >= 3 else DEFAULT_GOAL
+        goal = np.r_[reference["goal_position"], reference["goal_area"]]
         if not self._frames.take(joints, frame):  # act on frames exposed at rest only
             return Command()
         theta = joints.q

@@ -1,7 +1,8 @@
 """What image-space servo controllers share: the goal, the wanted motion, the actuation set.
 
-Tasks that move a tracked image target say so in ``Reference.target = (k, x*, y*)``:
-bring target ``k`` of the ``template`` perceiver to (x*, y*) [px from the image centre].
+Tasks that move a tracked image target say so in two reference fields (:data:`GOAL_FIELDS`):
+``target_index`` k and ``desired_position`` (x*, y*): bring target ``k`` of the
+``template`` perceiver to (x*, y*) [px from the image centre].
 The wanted image motion for one frame is a fraction ``gain`` of the error, at most
 ``max_motion`` px long (the pre-training moves' range). Actuations stay in the
 non-redundant set of seed 003, eq. 15 (one chamber unactuated: the lowest is subtracted)
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
@@ -19,7 +21,11 @@ from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
 from handeye_hal.types import Reference
 
-__all__ = ["TARGET_FEATURES", "ImageGoal", "finite", "non_redundant", "wanted_motion"]
+__all__ = ["GOAL_FIELDS", "TARGET_FEATURES", "ImageGoal", "finite", "non_redundant",
+           "wanted_motion"]
+
+GOAL_FIELDS = MappingProxyType({"target_index": "1", "desired_position": "px"})
+"""The reference fields an image servo reads (its ``needs_reference``), with their units."""
 
 TARGET_FEATURES = ("motion", "targets", "target_visible")
 """The features of a ``template`` perceiver with targets that the controllers read."""
@@ -36,17 +42,13 @@ class ImageGoal:
 
     @classmethod
     def of(cls, reference: Reference, features: Mapping[str, FloatArray]) -> ImageGoal:
-        target = reference.target
-        if target is None or target.shape != (3,):
-            raise ConfigError("an image servo needs Reference.target = (target index, x, y); "
-                              "use a task that gives one (e.g. soft-point-to-point)")
-        index = int(target[0])
+        index = int(reference["target_index"])
         positions = features["targets"]
         if not 0 <= index < len(positions):
             raise ConfigError(f"the task asks for target {index}; the perceiver tracks "
                               f"{len(positions)} (its `targets` parameter)")
         return cls(index, np.asarray(positions[index], dtype=float),
-                   np.asarray(target[1:], dtype=float),
+                   np.asarray(reference["desired_position"], dtype=float),
                    bool(features["target_visible"][index]))
 
     @property

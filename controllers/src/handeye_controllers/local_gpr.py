@@ -6,7 +6,8 @@ exploration set (Algorithm 1) and learning on-line (Algorithm 2): every executed
 the image motion it caused in the next frame are a new sample. Each new frame:
 
 1. the sample of the last frame, [a, Δz measured] → Δa, goes to the models;
-2. the task's goal ``Reference.target = (k, x*, y*)`` and the ``template`` perceiver's
+2. the task's goal (the reference fields ``target_index`` k and ``desired_position``
+   (x*, y*)) and the ``template`` perceiver's
    target k give the error; Δz* is ``gain`` times it, at most ``max_motion`` long;
 3. Δa = Φ(a, Δz*), each chamber's change at most ``max_step``, and a + Δa is brought back
    into the non-redundant set (eq. 15: the lowest chamber at zero) within the valves' range.
@@ -38,6 +39,7 @@ from handeye_controllers.gpr.fit import pretrain
 from handeye_controllers.gpr.local import Hyperparameters, LocalGPR
 from handeye_controllers.gpr.pretraining import load_pretraining
 from handeye_controllers.image_servo import (
+    GOAL_FIELDS,
     TARGET_FEATURES,
     ImageGoal,
     finite,
@@ -102,8 +104,10 @@ class LocalGPRController(Controller):
     """
 
     requires = frozenset({"valves", "camera"})
+    needs_reference = GOAL_FIELDS
     conformance = MappingProxyType({
-        "joints": 2, "target": (0.0, 0.0, 0.0), "parameters": {"pretrain": ""},
+        "joints": 2, "reference": {"target_index": 0.0, "desired_position": (0.0, 0.0)},
+        "parameters": {"pretrain": ""},
         "perception": {"scene": {"name": "template", "block": 24, "target_block": 16,
                                  "target_search": 8, "targets": [[20.0, 12.0]],
                                  "min_score": 0.5}}})

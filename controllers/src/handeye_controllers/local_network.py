@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
+from types import MappingProxyType
 from typing import Literal
 
 import numpy as np
@@ -111,6 +112,7 @@ class LocalNetworkController(Controller, LearnedState):
     """
 
     requires = frozenset({"robot", "valves"})
+    needs_reference = MappingProxyType({"q": None, "dq": None, "ddq": None})
 
     def __init__(
         self,

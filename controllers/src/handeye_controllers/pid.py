@@ -14,6 +14,8 @@ joint by joint, with the agonist turning the joint positive.
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import numpy as np
 
 from handeye_controllers.pressure_pairs import PressurePairs
@@ -48,6 +50,7 @@ class PIDPressureController(Controller):
     """
 
     requires = frozenset({"robot", "valves"})
+    needs_reference = MappingProxyType({"q": None, "dq": None})
 
     def __init__(
         self,

@@ -4,8 +4,9 @@ The rig has the roles the controller ``requires``; a camera controller sees a wh
 off the image centre through the perceivers it names in its class attribute
 ``conformance["perception"]`` and must act on it. The class attribute ``conformance``
 (a mapping) may also give ``joints`` (the fake arm's joint count), ``parameters``
-(values for a quicker check, e.g. a smaller calibration grid) and ``target`` (the
-``Reference.target`` to give, for controllers that read one of their own form).
+(values for a quicker check, e.g. a smaller calibration grid) and ``reference`` (a value
+for each named reference field the controller ``needs_reference``; the joint fields are a
+slow sine).
 """
 
 from __future__ import annotations
@@ -23,9 +24,11 @@ from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.errors import ConfigError
 from handeye_hal.params import bind_parameters
 from handeye_hal.perception import Perception
+from handeye_hal.references import JOINT_SLOTS, joint_fields
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.rig import Rig, assemble, seed_streams
 from handeye_hal.session import Session
+from handeye_hal.signals import Signal
 from handeye_hal.testing.conformance.report import Report, require
 from handeye_hal.testing.fake_controllers import IdleController
 from handeye_hal.testing.fakes import FakeArmPlant
@@ -90,7 +93,8 @@ def _closed_loop(factory: Callable[..., Controller], params: dict[str, Any],
     try:
         rig = assemble(plant, plant.devices, perception_for(spec.get("perception", {})),
                        period, lambda description: factory(description, **params),
-                       lambda: _probe(spec.get("target")), seed)
+                       lambda: _Probe(getattr(factory, "needs_reference", {}),
+                                      spec.get("reference", {})), seed)
         rng = rig.rngs["controller"]
         untouched = np.random.default_rng(seed_streams(seed)["controller"])
         session = Session(rig, period)
@@ -115,22 +119,30 @@ def _closed_loop(factory: Callable[..., Controller], params: dict[str, Any],
             plant.close()
 
 
-def _probe(target: Any) -> ReferenceTask:
-    """The checker's task: a slow sine on every joint and the spec's target."""
-    task = ReferenceTask(lambda t: _reference(t, task.rig, target))
-    return task
+class _Probe(ReferenceTask):
+    """The checker's task: a slow sine on every joint (``q``, ``dq``, ``ddq``) and, for
+    each other field the controller needs, the value the spec's ``reference`` gives."""
 
+    def __init__(self, needs: Mapping[str, str | None], given: Mapping[str, Any]) -> None:
+        super().__init__(self._sine, ())
+        missing = sorted(set(needs) - set(JOINT_SLOTS) - set(given))
+        if missing:
+            raise ConfigError(f"the controller needs the reference fields {missing}: give "
+                              "their values in its conformance['reference']")
+        self._given = {name: np.asarray(given[name], dtype=float) for name in needs
+                       if name not in JOINT_SLOTS}
+        self._units = {name: needs[name] or "1" for name in self._given}
 
-def _reference(t: float, rig: RigDescription, target: Any = None) -> Reference:
-    """A slow sine on every joint; the spec's ``target``, else mid-range pressures as the
-    target of valve rigs."""
-    q = 0.3 * np.sin(t) * np.ones(rig.n_joints)
-    if target is not None:
-        target = np.asarray(target, dtype=float)
-    elif rig.n_channels:
-        target = np.full(rig.n_channels, 0.5 * sum(rig.pressure_range))
-    return Reference(t=t, q=q, dq=0.3 * np.cos(t) * np.ones(rig.n_joints), ddq=-q,
-                     target=target)
+    def reference_fields(self) -> tuple[Signal, ...]:
+        named = tuple(Signal(name, self._units[name], "the checker's constant value",
+                             value.shape) for name, value in self._given.items())
+        return joint_fields(self.rig) + named
+
+    def _sine(self, t: float) -> Reference:
+        n = self.rig.n_joints
+        q = 0.3 * np.sin(t) * np.ones(n)
+        return Reference(t=t, q=q, dq=0.3 * np.cos(t) * np.ones(n), ddq=-q,
+                         fields=self._given)
 
 
 def _same(a: _Run, b: _Run) -> bool:

@@ -124,7 +124,9 @@ def _references(factory: Callable[..., Task], params: Mapping[str, Any],
         session = Session(rig, period)
         for i in range(20):
             record = session.step()  # the idle controller: the task's scene as it set it up
-            parts = [getattr(record.reference, k) for k in ("q", "dq", "ddq", "target")]
+            reference = record.reference
+            parts = [getattr(reference, k) for k in ("q", "dq", "ddq")]
+            parts += list(reference.fields.values())
             parts += [v for k, v in record.values.items()
                       if k.startswith(("task.", "truth."))]
             if type(task).reward is not Task.reward:  # (only the Gymnasium adapter needs one)

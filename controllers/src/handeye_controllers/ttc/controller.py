@@ -103,7 +103,10 @@ class TimeToContactController(Controller, LearnedState):
     """
 
     requires = frozenset({"robot", "camera"})
-    conformance = MappingProxyType({"perception": {"object": {"name": "blob"}}})
+    needs_reference = MappingProxyType({"remaining": "s", "trial": "1", "attempt": "1"})
+    conformance = MappingProxyType({"perception": {"object": {"name": "blob"}},
+                                    "reference": {"remaining": math.nan, "trial": 0.0,
+                                                  "attempt": 0.0}})
 
     def __init__(self, rig: RigDescription, *, hidden: int = 6, window: int = 5,
                  memory: int = 4000, evaluations_per_round: int = 150,
@@ -191,9 +194,8 @@ class TimeToContactController(Controller, LearnedState):
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         assert observation.joints is not None and self._learner is not None
-        target = reference.target if reference.target is not None else np.full(3, np.nan)
-        remaining_s, attempt, trial = (float(v) for v in np.r_[target, np.nan, np.nan][:3])
-        attempt, trial = (-1.0 if math.isnan(v) else v for v in (attempt, trial))
+        remaining_s = float(reference["remaining"])
+        attempt, trial = float(reference["attempt"]), float(reference["trial"])
         if self._episode != (attempt, trial):  # a new trial or repeat: a new start
             self._episode = (attempt, trial)
             self._interpolator.clear()

@@ -7,8 +7,9 @@ the distance between the hand and the grasp position straight above the object a
 ``grasp_height``. After ``steps`` moves (or ``timeout`` seconds) the next goal begins; a
 goal the controller stopped early counts its last error for the remaining steps.
 
-The goal handed to the controller is ``Reference.target = ξd = (x_d, y_d, A_d)``: where
-[px from the image centre] and how large [px] the object appears from the grasp position,
+The goal handed to the controller is ξd = (x_d, y_d, A_d), the reference fields
+``goal_position`` (x_d, y_d) and ``goal_area`` A_d: where [px from the image centre] and
+how large [px^2] the object appears from the grasp position,
 measured with the controller's own perceiver (label ``perceiver``) on the scene rendered
 from there (so the lens effects are included: the optical-centre offset puts the object
 about (46, −32) px off the image centre), at the start and again after the camera turns
@@ -180,8 +181,15 @@ class PositioningTask(Task):
                truth: Mapping[str, FloatArray]) -> float:
         return -float(np.linalg.norm(truth["tool_position"] - self._target))
 
+    def reference_fields(self) -> tuple[Signal, ...]:
+        return (Signal("goal_position", "px", "ξd's centre: the object seen from the grasp "
+                       "position, from the image centre", (2,), ("x", "y")),
+                Signal("goal_area", "px^2", "ξd's area: the object's area seen from the grasp "
+                       "position"))
+
     def reference(self, t: float) -> Reference:
-        return Reference(t=t, target=self.goal.copy())
+        return Reference(t=t, fields={"goal_position": self.goal[:2],
+                                      "goal_area": self.goal[2]})
 
     def judge(self, observation: Observation, reference: Reference, command: Command,
               truth: Mapping[str, FloatArray]) -> None:

@@ -158,11 +158,18 @@ class TimeToContactTask(Task):
         self._phase, self._tick = WATCH, 0
         self._position = None
 
+    def reference_fields(self) -> tuple[Signal, ...]:
+        return (Signal("remaining", "s", "time left until the wanted contact while "
+                       "approaching (NaN while only watching)"),
+                Signal("trial", "1", "index of the trial: a new value starts an episode"),
+                Signal("attempt", "1", "repeat of the trial (0: the first): a new value "
+                       "starts an episode"))
+
     def reference(self, t: float) -> Reference:
         remaining = (self._tau - (self._tick - self.lead_in)) * self._period \
             if self._phase == APPROACH else math.nan
-        return Reference(t=t, target=np.array([remaining, float(self._attempt),
-                                               float(self._trial)]))
+        return Reference(t=t, fields={"remaining": remaining, "trial": float(self._trial),
+                                      "attempt": float(self._attempt)})
 
     # -- judging ----------------------------------------------------------------------------
     def judge(self, observation: Observation, reference: Reference, command: Command,

@@ -31,6 +31,7 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.plotting import xy_plot
+from handeye_hal.references import pressure_field
 from handeye_hal.runlog import RunLog
 from handeye_hal.signals import Signal
 from handeye_hal.task import Task
@@ -127,8 +128,11 @@ class ExploreTask(Task):
                truth: Mapping[str, FloatArray]) -> float:
         return 0.0
 
+    def reference_fields(self) -> tuple[Signal, ...]:
+        return (pressure_field(self.rig, "the actuation a held now, sent open loop"),)
+
     def reference(self, t: float) -> Reference:
-        return Reference(t=t, target=self._a.copy())
+        return Reference(t=t, fields={"pressures": self._a})
 
     def judge(self, observation: Observation, reference: Reference, command: Command,
               truth: Mapping[str, FloatArray]) -> None:

@@ -1,7 +1,8 @@
 """Visual-servo tasks of the soft manipulator (seed 003, section III-C, figures 5-8).
 
-Each tells the controller, in ``Reference.target = (k, x*, y*)``, to bring target k of
-the ``template`` perceiver to (x*, y*) [px from the image centre]; the targets are the
+Each tells the controller, in the reference fields ``target_index`` k and
+``desired_position`` (x*, y*), to bring target k of the ``template`` perceiver to
+(x*, y*) [px from the image centre]; the targets are the
 perceiver's own (its ``targets``, picked in the first frame), so the scenario names them
 once. The tasks judge from the truth: the scene point under each target's pixel in the
 first frame, projected into the current view (the perceiver's own estimate is in the log
@@ -80,6 +81,17 @@ class _ImageServoTask(Task):
         error = float(np.asarray(self._out.get("error", np.nan)))
         return -error if math.isfinite(error) else 0.0
 
+    def reference_fields(self) -> tuple[Signal, ...]:
+        return (Signal("target_index", "1", "which of the perceiver's targets to move"),
+                Signal("desired_position", "px", "where that target is wanted, from the "
+                       "image centre", (2,), ("x", "y")))
+
+    @staticmethod
+    def goal(t: float, index: int, desired: FloatArray) -> Reference:
+        """The reference: target ``index`` wanted at ``desired`` (2,) [px]."""
+        return Reference(t=t, fields={"target_index": float(index),
+                                      "desired_position": desired})
+
     def true_targets(self) -> FloatArray:
         """Where the targets' scene points are in the current view (K, 2) [px]."""
         return self._plant.image_position(self.anchors)
@@ -129,7 +141,7 @@ class PointToPointTask(_ImageServoTask):
 
     def reference(self, t: float) -> Reference:
         index = min(self._active, len(self.points) - 1)
-        return Reference(t=t, target=np.array([float(index), 0.0, 0.0]))
+        return self.goal(t, index, np.zeros(2))
 
     def judge(self, observation: Observation, reference: Reference, command: Command,
               truth: Mapping[str, FloatArray]) -> None:
@@ -224,7 +236,7 @@ class FixationPushTask(_ImageServoTask):
         self._plant.adjust("push_y", float(force[1]))
 
     def reference(self, t: float) -> Reference:
-        return Reference(t=t, target=np.array([0.0, 0.0, 0.0]))
+        return self.goal(t, 0, np.zeros(2))
 
     def judge(self, observation: Observation, reference: Reference, command: Command,
               truth: Mapping[str, FloatArray]) -> None:
@@ -300,7 +312,7 @@ class InfinityTask(_ImageServoTask):
         return float(np.min(np.hypot(*(a + s[:, None] * ab - point).T)))
 
     def reference(self, t: float) -> Reference:
-        return Reference(t=t, target=np.r_[0.0, self.desired(t)])
+        return self.goal(t, 0, self.desired(t))
 
     def judge(self, observation: Observation, reference: Reference, command: Command,
               truth: Mapping[str, FloatArray]) -> None:

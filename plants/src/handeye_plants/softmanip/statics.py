@@ -25,6 +25,7 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.plotting import time_plot
+from handeye_hal.references import pressure_field
 from handeye_hal.runlog import RunLog
 from handeye_hal.signals import Signal
 from handeye_hal.task import Task
@@ -104,9 +105,13 @@ class StaticsTask(Task):
                truth: Mapping[str, FloatArray]) -> float:
         return 0.0
 
+    def reference_fields(self) -> tuple[Signal, ...]:
+        return (pressure_field(self.rig, "the chambers' pressure step, sent open loop"),)
+
     def reference(self, t: float) -> Reference:
         on = self._phase_at(t) == 1
-        return Reference(t=t, target=self.step_pressures if on else np.zeros(3))
+        return Reference(t=t, fields={"pressures": self.step_pressures if on
+                                      else np.zeros(3)})
 
     @property
     def finished(self) -> bool:
