@@ -158,6 +158,10 @@ class Plant(Steppable):
     adjustable: Mapping[str, Adjustable] = MappingProxyType({})
     """The quantities :meth:`adjust` can change during a run (scenario events, tasks)."""
 
+    scene: frozenset[str] = frozenset()
+    """The scene capabilities the plant offers tasks (:mod:`handeye_hal.scene`: e.g.
+    ``place_object``), each implemented by its protocol's methods."""
+
     def signals(self) -> tuple[Signal, ...]:
         """The ground-truth quantities :meth:`truth` gives (recorded as ``truth.<name>``)."""
         return ()

@@ -9,6 +9,7 @@ import numpy as np
 
 from handeye_hal.errors import ConfigError
 from handeye_hal.plant import Plant
+from handeye_hal.scene import CAPABILITIES
 from handeye_hal.signals import check_values
 from handeye_hal.testing.conformance.devices import DEVICE_CHECKS
 from handeye_hal.testing.conformance.report import Report, require
@@ -55,6 +56,32 @@ def _same_readings(a: list[np.ndarray], b: list[np.ndarray]) -> bool:
                                     for x, y in zip(a, b, strict=True))
 
 
+def _check_scene(report: Report, plant: Plant) -> None:
+    """Every declared scene capability is a known one whose methods the plant has; the
+    view capabilities answer in their shapes and render without advancing time."""
+    unknown = sorted(set(plant.scene) - set(CAPABILITIES))
+    with report.check("declares only known scene capabilities"):
+        require(not unknown, f"unknown scene capabilities {unknown}; known: "
+                f"{', '.join(CAPABILITIES)}")
+    for name in sorted(set(plant.scene) & set(CAPABILITIES)):
+        with report.check(f"scene capability {name!r} is implemented"):
+            require(isinstance(plant, CAPABILITIES[name]), f"declares {name!r} but lacks "
+                    f"a method of {CAPABILITIES[name].__name__}")
+            before = plant.time
+            if name == "render_view":
+                frame = plant.render_view()  # type: ignore[attr-defined]
+                require(frame.image.ndim in (2, 3), "render_view gave no image")
+            if name == "project_view":
+                point = np.asarray(plant.view_point((0.0, 0.0)))  # type: ignore[attr-defined]
+                require(point.shape == (2,), f"view_point gave shape {point.shape}")
+                back = np.asarray(plant.image_position(point[None, :]))  # type: ignore[attr-defined]
+                require(back.shape == (1, 2), f"image_position gave shape {back.shape}")
+                if np.all(np.isfinite(point)):
+                    require(bool(np.allclose(back, 0.0, atol=1e-6)), "image_position does not "
+                            f"invert view_point: the centre's point appears at {back[0]}")
+            require(plant.time == before, f"{name} advanced the plant's time")
+
+
 def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25) -> Report:
     """Check a :class:`Plant` built by ``make()``.
 
@@ -62,7 +89,8 @@ def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25)
     another seed different readings (or identical ones for a plant that is not
     ``stochastic``); snapshots restore exactly; ``truth()`` gives its declared signals;
     ``poses()`` are rigid transforms; every ``adjustable`` quantity takes the ends of its
-    range and refuses a value outside it; closing closes every device.
+    range and refuses a value outside it; every declared scene capability is implemented
+    (:mod:`handeye_hal.scene`); closing closes every device.
     """
     plant = make()
     report = Report(f"plant {type(plant).__name__}")
@@ -127,6 +155,7 @@ def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25)
                                  ConfigError, partial(plant.adjust, name, beyond))
         report.expect_raises("adjusting an unknown quantity is refused", ConfigError,
                              lambda: plant.adjust("no such quantity", 0.0))
+        _check_scene(report, plant)
         for role, device in devices.items():
             report.extend(DEVICE_CHECKS[role](device, close=False))
     finally:

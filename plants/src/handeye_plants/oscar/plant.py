@@ -145,6 +145,8 @@ class OscarPlant(Plant):
         "object_radius": Adjustable("m", "radius of the white disc", 0.002, 0.2),
     })
 
+    scene = frozenset({"place_object", "place_robot", "render_view"})
+
     def __init__(self, *, max_velocity: RadiansPerSecond = 1.0, accel_time: Seconds = 0.2,
                  max_acceleration: float = 5.0, positioning_error: Radians = math.radians(0.25),
                  object_radius: Meters = 0.025, tilt: bool = True, offset: bool = True,
@@ -237,11 +239,14 @@ class OscarPlant(Plant):
         return (Signal("q", "rad", "actual angles of joints 1-3", (3,), ("j1", "j2", "j3")),
                 Signal("tool_position", "m", "the hand's position (joint 5's error "
                        "included)", (3,), xyz),
-                Signal("object_position", "m", "the disc's centre on the table", (3,), xyz))
+                Signal("object_position", "m", "the disc's centre on the table", (3,), xyz),
+                Signal("object_in_image", "px", "where the disc's centre projects, from the "
+                       "image centre", (2,), ("x", "y")))
 
     def truth(self) -> dict[str, FloatArray]:
         return {"q": self.trajectory.q.copy(), "tool_position": self.tool_pose()[:3, 3],
-                "object_position": np.r_[self.object, 0.0]}
+                "object_position": np.r_[self.object, 0.0],
+                "object_in_image": np.array(self.object_in_image())}
 
     def poses(self) -> dict[str, FloatArray]:
         tool = self.tool_pose()  # once: forward kinematics is most of a tick's recording
@@ -327,6 +332,10 @@ class OscarPlant(Plant):
         point = (np.r_[self.object, 0.0] - pose[:3, 3]) @ pose[:3, :3]
         u, v = lens.project(point[None, :], self.effects)[0]
         return float(u - lens.WIDTH / 2), float(v - lens.HEIGHT / 2)
+
+    def render_view(self) -> Frame:
+        """The scene capability ``render_view``: the camera's view now (:meth:`frame`)."""
+        return self.frame()
 
     def frame(self) -> Frame:
         """The newest camera frame (rendered once per 40 ms frame period)."""

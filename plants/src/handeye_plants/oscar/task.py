@@ -36,12 +36,18 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.runlog import RunLog
+from handeye_hal.scene import (
+    PlacesObject,
+    PlacesRobot,
+    RendersView,
+    require_adjustable,
+    require_scene,
+)
 from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Meters, Radians, Seconds, Unit
 from handeye_plants.oscar.kinematics import inverse_kinematics
-from handeye_plants.oscar.plant import OscarPlant
 from handeye_plants.oscar.scoring import positioning_metrics, positioning_plots
 
 __all__ = ["PositioningTask"]
@@ -118,14 +124,15 @@ class PositioningTask(Task):
     def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None,
               perception: Perception | None = None) -> None:
         super().reset(rig, rng, plant, perception)
-        if not isinstance(plant, OscarPlant):
-            raise ConfigError("oscar-positioning places objects in an OSCAR scene; use "
-                              "plant 'oscar'")
+        scene = require_scene("oscar-positioning", plant, PlacesObject, PlacesRobot,
+                              RendersView)
+        if self.rotate_after:
+            require_adjustable("oscar-positioning", plant, "camera_rotation")
         if self.perceiver not in self.perception.labels:
             raise ConfigError(f"measures the goal image with the perceiver {self.perceiver!r}"
                               f", which the scenario lacks; add [perception.{self.perceiver}] "
                               "with name = 'blob'", path="perceiver")
-        self._plant = plant
+        self._plant = scene
         self._rng = rng
         self.goal = np.full(3, np.nan)  # ξd, measured in the first direct()
         self._goal = -1
@@ -143,7 +150,7 @@ class PositioningTask(Task):
         saved = plant.get_state()
         plant.place_object(0.8, 0.0)
         plant.place_robot(inverse_kinematics([0.8, 0.0, self.grasp_height]))
-        seen = self.perception.measure(self.perceiver, plant.frame())
+        seen = self.perception.measure(self.perceiver, plant.render_view())
         plant.set_state(saved)
         if not seen["visible"]:
             raise ConfigError(f"the perceiver {self.perceiver!r} does not see the object from "

@@ -30,11 +30,11 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.runlog import RunLog
+from handeye_hal.scene import PlacesObject, PlacesRobot, require_adjustable, require_scene
 from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Radians, Seconds, Unit
-from handeye_plants.oscar.plant import OscarPlant
 
 __all__ = ["Icann2DTask"]
 
@@ -75,11 +75,14 @@ class Icann2DTask(Task):
     def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None,
               perception: Perception | None = None) -> None:
         super().reset(rig, rng, plant, perception)
-        if not isinstance(plant, OscarPlant) or not plant.altitude:
-            raise ConfigError("oscar-2d needs plant 'oscar' with altitude set (e.g. 0.35)")
-        self._plant = plant
+        if rig.n_joints != 2:
+            raise ConfigError("oscar-2d needs the planar set-up, a robot with two joints "
+                              "(θ1, θ3): plant 'oscar' with altitude set (e.g. 0.35)")
+        scene = require_scene("oscar-2d", plant, PlacesObject, PlacesRobot)
+        require_adjustable("oscar-2d", plant, "camera_rotation")
+        self._plant = scene
         self._trial = -1
-        self._home = plant.trajectory.q.copy()
+        self._home = scene.truth()["q"]
         self._due = True
         self._reached = False
         self._over = False
@@ -93,7 +96,7 @@ class Icann2DTask(Task):
         if self._trial == 2:
             self._plant.adjust("camera_rotation", self.rotation)
         self._plant.place_robot(self._home)
-        hand = self._plant.tool_pose()[:2, 3]
+        hand = self._plant.truth()["tool_position"][:2]
         self._plant.place_object(*(hand + self.offsets[self._trial]))
         self._start, self._frames, self._moves, self._sequence = t, 0, 0, -1
 
@@ -101,7 +104,7 @@ class Icann2DTask(Task):
 
     def reward(self, observation: Observation, reference: Reference,
                truth: Mapping[str, FloatArray]) -> float:
-        return -float(np.hypot(*self._plant.object_in_image()))
+        return -float(np.hypot(*truth["object_in_image"]))
 
     def reference(self, t: float) -> Reference:
         return Reference(t=t)
@@ -116,7 +119,7 @@ class Icann2DTask(Task):
             self._frames += 1
         if command.joints is not None:
             self._moves += 1
-        x, y = self._plant.object_in_image()
+        x, y = truth["object_in_image"]
         resting = observation.joints is not None and not np.any(observation.joints.dq)
         self._reached = max(abs(x), abs(y)) < self.tolerance * self.unit and resting
         if self._reached or observation.t - self._start > self.timeout:

@@ -28,12 +28,12 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.runlog import RunLog
+from handeye_hal.scene import PlacesObject, PlacesRobot, require_adjustable, require_scene
 from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference
 from handeye_hal.units import Meters, Unit
 from handeye_plants.oscar.kinematics import inverse_kinematics
-from handeye_plants.oscar.plant import OscarPlant
 from handeye_plants.oscar.ttc_scoring import APPROACH, CONTACT, WATCH, ttc_metrics, ttc_plots
 
 __all__ = ["TimeToContactTask"]
@@ -106,10 +106,9 @@ class TimeToContactTask(Task):
     def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None,
               perception: Perception | None = None) -> None:
         super().reset(rig, rng, plant, perception)
-        if not isinstance(plant, OscarPlant):
-            raise ConfigError("oscar-time-to-contact places objects in an OSCAR scene; use "
-                              "plant 'oscar'")
-        self._plant, self._rng = plant, rng
+        scene = require_scene("oscar-time-to-contact", plant, PlacesObject, PlacesRobot)
+        require_adjustable("oscar-time-to-contact", plant, "object_radius")
+        self._plant, self._rng = scene, rng
         self._period = rig.control_period
         self._trial, self._attempt = -1, 0
         self._due, self._over, self._retry = True, False, False

@@ -33,11 +33,11 @@ from handeye_hal.plant import Plant
 from handeye_hal.plotting import xy_plot
 from handeye_hal.references import pressure_field
 from handeye_hal.runlog import RunLog
+from handeye_hal.scene import ProjectsView, scene_as
 from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import MetersPerSecond, Pascals, Seconds
-from handeye_plants.softmanip.plant import SoftManipulatorPlant
 from handeye_plants.softmanip.views import contact_sheet, hull_area
 
 __all__ = ["ExploreTask"]
@@ -107,7 +107,7 @@ class ExploreTask(Task):
             raise ConfigError(f"soft-explore reads the image motion of a `template` "
                               f"perceiver labelled {self.perceiver!r}; add "
                               f"[perception.{self.perceiver}] with name = \"template\"")
-        self._plant = plant if isinstance(plant, SoftManipulatorPlant) else None
+        self._plant = scene_as(plant, ProjectsView)  # the truth of the image motion, if any
         self._rng = rng
         self._high = min(self.max_pressure or math.inf, rig.pressure_range[1])
         self._a = np.zeros(3)

@@ -71,6 +71,7 @@ class SoftManipulatorPlant(Plant):
         The body's twist with pressure, and the camera's effects.
     """
 
+    scene = frozenset({"project_view"})
     adjustable = MappingProxyType({
         "payload": Adjustable("kg", "mass at the tip, reached at payload_rate", 0.0, 0.03),
         "payload_rate": Adjustable("kg/s", "how fast the payload follows a change", 1e-4,

@@ -35,11 +35,11 @@ from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.plotting import time_plot, xy_plot
 from handeye_hal.runlog import RunLog
+from handeye_hal.scene import ProjectsView, require_adjustable, require_scene
 from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Seconds
-from handeye_plants.softmanip.plant import SoftManipulatorPlant
 
 __all__ = ["FixationPushTask", "InfinityTask", "PointToPointTask"]
 
@@ -59,18 +59,16 @@ class _ImageServoTask(Task):
               perception: Perception | None = None) -> None:
         super().reset(rig, rng, plant, perception)
         name = type(self).__name__
-        if not isinstance(plant, SoftManipulatorPlant):
-            raise ConfigError(f"{name} judges from the soft-manipulator's truth: use plant "
-                              "'soft-manipulator'")
+        scene = require_scene(name, plant, ProjectsView)
         perceiver = self.perception.perceivers.get(self.perceiver)
         points = getattr(perceiver, "target_points", None)
         if points is None or len(points) == 0:
             raise ConfigError(f"{name} moves the targets of a `template` perceiver labelled "
                               f"{self.perceiver!r}: add [perception.{self.perceiver}] with "
                               "name = \"template\" and targets = [[x, y], ...]")
-        self._plant = plant
+        self._plant = scene
         self.points = np.array(points, dtype=float)
-        self.anchors = np.array([plant.view_point((x, y)) for x, y in self.points])
+        self.anchors = np.array([scene.view_point((x, y)) for x, y in self.points])
         self._out: dict[str, ArrayLike] = {s.name: np.full(s.shape, np.nan)
                                            for s in self.signals()}
 
@@ -218,6 +216,11 @@ class FixationPushTask(_ImageServoTask):
             raise ConfigError("every push needs a duration > 0 s and ramp >= 0 s",
                               path="pushes")
         self.ramp = ramp
+
+    def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None,
+              perception: Perception | None = None) -> None:
+        super().reset(rig, rng, plant, perception)
+        require_adjustable(type(self).__name__, plant, "push_x", "push_y")
 
     def push_at(self, t: float) -> FloatArray:
         """The push (x, y) [N] at ``t`` [s]."""
