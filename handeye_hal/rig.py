@@ -75,11 +75,23 @@ class Rig:
         plant: list[Steppable] = [self.plant] if self.plant else []
         return plant + [d for d in self.drivers if isinstance(d, Steppable)]
 
+    def release_hardware(self) -> None:
+        """Close the drivers, the devices and the plant (idempotent): first thing after the
+        last tick, so a unit behind a bus ends in the protocol's order instead of waiting
+        out the run's products and faulting on a silent host."""
+        self._close_all([*(d.close for d in self.drivers),
+                         *(dev.close for dev in self.devices.present().values()),
+                         *([self.plant.close] if self.plant else [])])
+
     def close(self) -> None:
+        """Close the controller (its learners) and release the hardware; idempotent."""
+        self._close_all([self.controller.close])
+        self.release_hardware()
+
+    @staticmethod
+    def _close_all(closers: list[Callable[[], None]]) -> None:
         errors = []
-        for closer in (self.controller.close, *(d.close for d in self.drivers),
-                       *(dev.close for dev in self.devices.present().values()),
-                       *([self.plant.close] if self.plant else [])):
+        for closer in closers:
             try:
                 closer()
             except Exception as exc:  # close everything even if one part fails

@@ -153,6 +153,8 @@ def run_scenario(
             status = _stopped(stop, recorder.rows)  # it landed inside C++ code, before the loop
         finally:
             with shielded() as hurry:  # a second Ctrl-C must not lose the record
+                if rig is not None:
+                    rig.release_hardware()  # before the products: see Rig.release_hardware
                 metrics = _finish(recorder, rig, scenario, directory, status, hurry)
                 if rig is not None:
                     rig.close()

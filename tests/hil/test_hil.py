@@ -10,6 +10,7 @@ kernel has it).
 
 import math
 import sys
+import time
 from pathlib import Path
 
 import can
@@ -58,12 +59,15 @@ def test_virtual_bus_lockstep_reproduces_the_in_process_run(tmp_path, reference)
     try:
         scenario = load_scenario(SCENARIOS / "softarm-sine-pid-can.toml",
                                  [DURATION, *bus_overrides("virtual", "hil-virtual")])
-        result = run_scenario(scenario, tmp_path / "run", progress=False)
+        result = run_scenario(scenario, tmp_path / "run", progress=False)  # plots on
+        time.sleep(0.6)  # longer than the master timeout (0.5 s): a silent host would trip
+        states = units.summary()["states"]
     finally:
         units.close()
         bus.shutdown()
         plant.close()
     assert result.status == "completed"
+    assert states == {1: "disabled"}  # the protocol's end, not FAULT after the products
     assert_same_run(load_log(tmp_path / "run"), reference)
     trace = list(can.LogReader(str(tmp_path / "run" / "can.log")))
     assert sum(m.arbitration_id == 0x080 for m in trace) == result.ticks  # one SYNC a tick

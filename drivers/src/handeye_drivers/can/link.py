@@ -37,6 +37,10 @@ log = logging.getLogger(__name__)
 
 _LINKS: dict[tuple[str, str], CanLink] = {}
 
+_PDO_LENGTH = {od.TPDO1_BASE: 6, od.TPDO2_BASE: 4}
+"""Bytes of each TPDO: pressures and status word (6), position value (4)."""
+_NMT_NAMES = {0x00: "boot-up", 0x04: "stopped", 0x05: "operational", 0x7F: "pre-operational"}
+
 
 class CanLink:
     """One CANopen connection to the servo-valve nodes (shared by both drivers)."""
@@ -56,13 +60,20 @@ class CanLink:
                 f"cannot open CAN bus interface={interface!r} channel={channel!r} with "
                 f"bus_options {bus_options}: {exc}; check the interface name, the options "
                 "and that the channel exists (e.g. scripts/setup-vcan.sh for vcan0)") from exc
-        self.bus = TolerantBus(inner)
+        accept = {base + nid for nid in node_ids
+                  for base in (od.TPDO1_BASE, od.TPDO2_BASE, od.HEARTBEAT_BASE, od.EMCY_BASE,
+                               od.SDO_TX_BASE)}
+        self.bus = TolerantBus(inner, accept)
         self.network = canopen.Network(self.bus).connect()
         self._condition = threading.Condition()
         self._received: dict[int, tuple[float, bytes]] = {}
         self._cycle = 0
         self._seen: dict[int, int] = {}
         self.emcy: list[tuple[int, int, float]] = []
+        self.malformed: dict[int, int] = {}
+        """Received PDOs of the wrong length, by identifier (counted, never stored)."""
+        self.nmt_states: dict[int, int] = {}
+        """The NMT state each node's newest heartbeat reports (0x05 operational...)."""
         self.nodes: dict[int, canopen.RemoteNode] = {}
         self._booted: set[int] = set()
         for nid in node_ids:
@@ -106,16 +117,28 @@ class CanLink:
 
     # -- receiving ------------------------------------------------------------------------
     def _on_pdo(self, cob: int, data: bytearray, timestamp: float) -> None:
+        expected = _PDO_LENGTH[cob & 0x780]
+        if len(data) != expected:  # counted and dropped: the reader keeps the last good one
+            with self._condition:
+                self.malformed[cob] = self.malformed.get(cob, 0) + 1
+            if self.malformed[cob] == 1:
+                log.warning("a PDO 0x%03X of %d bytes (expected %d); such are counted and "
+                            "dropped", cob, len(data), expected)
+            return
         with self._condition:
             self._received[cob] = (timestamp, bytes(data))
             self._seen[cob] = self._cycle
             self._condition.notify_all()
 
     def _on_heartbeat(self, cob: int, data: bytearray, timestamp: float) -> None:
-        if bytes(data) == b"\x00":  # a boot-up
-            with self._condition:
-                self._booted.add(cob - od.HEARTBEAT_BASE)
-                self._condition.notify_all()
+        if len(data) != 1:
+            return
+        nid, state = cob - od.HEARTBEAT_BASE, data[0] & 0x7F
+        with self._condition:
+            self.nmt_states[nid] = state
+            if state == 0x00:  # a boot-up
+                self._booted.add(nid)
+            self._condition.notify_all()
 
     def reset_nodes(self) -> None:
         """NMT reset of every node and wait for all their boot-ups: the power-on state.
@@ -174,13 +197,38 @@ class CanLink:
         deadline = time.monotonic() + self.timeout
         with self._condition:
             while any(self._seen.get(cob, -1) < cycle for cob in wanted):
+                self._raise_if_stopped(cycle)
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    missing = [f"0x{c:03X}" for c in wanted if self._seen.get(c, -1) < cycle]
+                    missing = [c for c in wanted if self._seen.get(c, -1) < cycle]
                     raise DeviceTimeoutError(
                         f"no answer to SYNC {cycle} within {self.timeout} s from PDOs "
-                        f"{', '.join(missing)}; is `handeye valve serve` running on this bus?")
+                        f"{', '.join(f'0x{c:03X}' for c in missing)}"
+                        f"{self._why_silent(missing)}")
                 self._condition.wait(left)
+
+    def _raise_if_stopped(self, cycle: int) -> None:
+        """A node that an NMT stop took out of operation answers no SYNC: say so now."""
+        stopped = sorted(n for n in self.node_ids if self.nmt_states.get(n) == 0x04)
+        if stopped and cycle > 0:
+            raise DeviceOperationError(
+                f"nodes {stopped} report NMT state stopped (heartbeat 0x04): something on "
+                "the bus sent them an NMT stop, so they answer no SYNC; start them again "
+                "(NMT start) or restart the run")
+
+    def _why_silent(self, missing: list[int]) -> str:
+        """What the host knows about the PDOs that did not come."""
+        bad = [f"{self.malformed[c]} of 0x{c:03X}" for c in missing if c in self.malformed]
+        if bad:
+            return (f"; PDOs of the wrong length were dropped ({', '.join(bad)}): a node or "
+                    "another sender on the bus sends frames of another layout")
+        states = {n: self.nmt_states[n] for n in self.node_ids
+                  if self.nmt_states.get(n, 0x05) != 0x05}
+        if states:
+            named = ", ".join(f"node {n}: {_NMT_NAMES.get(s, hex(s))} (0x{s:02X})"
+                              for n, s in states.items())
+            return f"; the nodes' heartbeats say {named}"
+        return "; is `handeye valve serve` running on this bus?"
 
     def heartbeat(self) -> None:
         self.send(od.HEARTBEAT_BASE + od.MASTER_NODE_ID, b"\x05")

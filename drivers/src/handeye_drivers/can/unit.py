@@ -153,14 +153,17 @@ class ServoValveUnits:
                 log.exception("frame %s could not be handled", message)
 
     def _supervise(self) -> None:
-        """Own clock: heartbeats, the master's heartbeat, real-time plant steps."""
+        """Own clock: heartbeats, the master's heartbeat, real-time plant steps (in
+        lock-step mode too once the master is lost: no SYNC would bring the plant to its
+        safe state then)."""
         next_tick = time.monotonic()
         while not self._stop.wait(max(0.0, next_tick - time.monotonic())):
             next_tick += self.period
             now = time.monotonic()
             with self._lock:
-                if not self.lockstep:
+                if not self.lockstep or self._orphaned(now):
                     self._step_plant(self.period)
+                    self._refresh_actual_values()
                 self._check_master(now)
                 if now - self._last_heartbeat >= self._heartbeat_time():
                     self._last_heartbeat = now
@@ -293,6 +296,19 @@ class ServoValveUnits:
                 nodes if nodes is not None else list(self.nodes.values())):
             self._send(od.TPDO1_BASE + node.node_id, tpdo1)
             self._send(od.TPDO2_BASE + node.node_id, tpdo2)
+
+    def _orphaned(self, now: float) -> bool:
+        """The master's heartbeat was lost: nobody drives the plant's time by SYNC."""
+        if self._master_seen is None:
+            return False
+        timeout = self.nodes[self._first_id].master[1]
+        return bool(timeout) and now - self._master_seen > timeout
+
+    def _refresh_actual_values(self) -> None:
+        """The actual values (0x6381, 0x6004) as the plant is now, for SDO readers, without
+        sending TPDOs (those answer SYNCs)."""
+        for _ in self.binding.read_back(list(self.nodes.values())):
+            pass
 
     def _check_master(self, now: float) -> None:
         if self._master_seen is None:
