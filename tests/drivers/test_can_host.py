@@ -23,7 +23,7 @@ def frame(cob, data):
 @pytest.mark.parametrize(("cob", "data"), [(0x281, b"\x01\x02"), (0x181, b"\x01\x02\x03"),
                                            (0x181, b"\x00" * 8)])
 def test_a_pdo_of_the_wrong_length_is_counted_and_dropped(unit, cob, data):
-    units, channel = unit
+    _, channel = unit
     valve, encoder = drivers(channel)
     other = can.Bus(interface="virtual", channel=channel)
     try:
@@ -87,7 +87,7 @@ def test_a_flood_on_other_identifiers_is_skipped_and_the_cycle_kept(unit, tmp_pa
 
 
 def test_an_nmt_stop_from_elsewhere_is_named_at_once(unit):
-    units, channel = unit
+    _, channel = unit
     valve, encoder = drivers(channel, timeout=3.0, heartbeat_time=0.05)
     other = can.Bus(interface="virtual", channel=channel)
     try:
@@ -130,7 +130,7 @@ def test_a_lost_host_in_lockstep_vents_and_the_actual_values_say_so(unit):
 
 
 def test_the_trace_shows_each_frame_once_with_its_direction_in_order(unit, tmp_path):
-    units, channel = unit
+    _, channel = unit
     valve, encoder = drivers(channel, bus_options={"receive_own_messages": True})
     valve.attach_run_directory(tmp_path)  # after the start-up, as the runner does
     v = valve.devices.valves
