@@ -9,7 +9,6 @@ import subprocess
 import time
 
 import psutil
-import pytest
 
 from ..conftest import REPO
 
