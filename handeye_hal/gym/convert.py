@@ -4,10 +4,11 @@ Numpy only (no Gymnasium), so the ``policy`` controller can use it on any rig.
 
 Observation: a dict of float32 arrays, one per declared quantity the controller may see
 (never the truth): ``q``, ``dq`` (joints), ``p`` (pressures),
-``features.<label>.<name>`` (the perception stage's), ``reference.q``, ``reference.dq`` and
-``reference.<field>`` for every other field the task declares (what it wants), and
-optionally ``frame``
-(uint8). NaN (a lost feature, an encoder without velocities) becomes 0: agents need
+``features/<label>/<name>`` (the perception stage's), ``reference/q``, ``reference/dq``
+and ``reference/<field>`` for every other field the task declares (what it wants), and
+optionally ``frame`` (uint8). Keys hold no ``.`` (PyTorch refuses it in module names, so
+Stable-Baselines3's ``MultiInputPolicy`` would), and a scalar is an array of shape (1,)
+(agents and their checkers want arrays, never numpy scalars). NaN (a lost feature, an encoder without velocities) becomes 0: agents need
 finite inputs; the features' own flags (``visible``, ``target_visible``) say what was
 seen.
 
@@ -59,10 +60,10 @@ class ObservationLayout:
             shapes["p"] = (rig.n_channels,)
         for label, signals in rig.features.items():
             for signal in signals:
-                shapes[f"features.{label}.{signal.name}"] = tuple(signal.shape)
+                shapes[f"features/{label}/{signal.name}"] = tuple(signal.shape) or (1,)
         for signal in fields:
             if signal.name != "ddq":  # (the acceleration is left out, as it always was)
-                shapes[f"reference.{signal.name}"] = tuple(signal.shape)
+                shapes[f"reference/{signal.name}"] = tuple(signal.shape) or (1,)
         frame = None
         if frames and rig.camera is not None:
             frame = rig.camera.image_shape
@@ -73,8 +74,8 @@ class ObservationLayout:
         out: dict[str, np.ndarray] = {}
         for key, shape in self.shapes.items():
             value = self._value(key, observation, reference)
-            out[key] = np.nan_to_num(np.asarray(value, dtype=np.float32).reshape(shape),
-                                     nan=0.0, posinf=0.0, neginf=0.0)
+            array = np.asarray(value, dtype=np.float32).reshape(shape)
+            out[key] = np.nan_to_num(array, copy=False, nan=0.0, posinf=0.0, neginf=0.0)
         if self.frame_shape is not None:
             frame = observation.frame
             out["frame"] = frame.image if frame is not None else \
@@ -88,10 +89,10 @@ class ObservationLayout:
             return getattr(joints, key) if joints is not None else np.nan
         if key == "p":
             return pressures.p if pressures is not None else np.nan
-        if key.startswith("features."):
-            _, label, name = key.split(".", 2)
+        if key.startswith("features/"):
+            _, label, name = key.split("/", 2)
             return observation.features.get(label, {}).get(name, np.nan)
-        name = key.split(".", 1)[1]
+        name = key.split("/", 1)[1]
         field = getattr(reference, name) if name in JOINT_SLOTS else reference.fields.get(name)
         return field if field is not None else np.nan
 

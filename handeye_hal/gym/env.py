@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+from gymnasium.utils import EzPickle
 import numpy as np
 
 from handeye_hal.gym.convert import ActionLayout, ObservationLayout
@@ -35,8 +36,12 @@ IDLE = "handeye_hal.testing.fake_controllers:IdleController"
 """The scenario's controller is replaced by one that never acts: the agent acts."""
 
 
-class HandeyeEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
+class HandeyeEnv(gym.Env[dict[str, np.ndarray], np.ndarray], EzPickle):
     """A scenario without its controller, as a Gymnasium environment.
+
+    It pickles by its constructor's arguments (Gymnasium's ``EzPickle``): an unpickled
+    environment is a fresh one of the same scenario, to be reset (a plant's native state,
+    exudyn's among them, does not pickle).
 
     Parameters
     ----------
@@ -55,6 +60,7 @@ class HandeyeEnv(gym.Env[dict[str, np.ndarray], np.ndarray]):
     def __init__(self, scenario: str | Path | Mapping[str, Any],
                  overrides: Sequence[str] = (), joint_mode: str = "position",
                  frames: bool = False) -> None:
+        EzPickle.__init__(self, scenario, tuple(overrides), joint_mode, frames)
         self.scenario = _scenario(scenario, overrides)
         self.joint_mode, self.frames = joint_mode, frames
         self.rig: Rig = build(self.scenario)

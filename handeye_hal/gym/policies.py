@@ -30,7 +30,7 @@ def RandomPolicy(layout: ActionLayout, seed: int = 0) -> Policy:
 
 
 class JointPIDPolicy:
-    """A PID per joint of a pneumatic rig, from ``q`` and ``reference.q/dq``: the
+    """A PID per joint of a pneumatic rig, from ``q`` and ``reference/q`` and ``reference/dq``: the
     difference pressure u = p1 − p2 about a constant ``total_pressure``, a filtered
     velocity estimate and a clamped integral (the thesis's position control mode).
 
@@ -62,8 +62,8 @@ class JointPIDPolicy:
 
     def __call__(self, observation: Mapping[str, np.ndarray]) -> np.ndarray:
         q = np.asarray(observation["q"], dtype=float)
-        wanted = np.asarray(observation.get("reference.q", q), dtype=float)
-        wanted_velocity = np.asarray(observation.get("reference.dq", np.zeros_like(q)))
+        wanted = np.asarray(observation.get("reference/q", q), dtype=float)
+        wanted_velocity = np.asarray(observation.get("reference/dq", np.zeros_like(q)))
         if self._integral is None:
             self._integral, self._velocity = np.zeros_like(q), np.zeros_like(q)
         assert self._velocity is not None

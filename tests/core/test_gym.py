@@ -30,7 +30,7 @@ def same(a, b):
     return all(np.array_equal(x[k], y[k]) for x, y in zip(a, b, strict=True) for k in x)
 
 
-@pytest.mark.parametrize("env_id", ["handeye/SoftArm-v0", "handeye/OscarReach-v0"])
+@pytest.mark.parametrize("env_id", sorted(envs.SCENARIOS))
 def test_the_seed_decides_the_episode(env_id):
     env = gym.make(env_id)
     env.action_space.seed(0)
@@ -50,6 +50,69 @@ def test_the_seed_decides_the_episode(env_id):
 
     assert same(run(7), run(7))
     assert not same(run(7), run(8))
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")  # SB3's advice on unnormalised boxes
+@pytest.mark.parametrize("env_id", sorted(envs.SCENARIOS))
+def test_stable_baselines3_checks_and_trains_on_every_environment(env_id):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    env = gym.make(env_id)
+    try:
+        sb3_check_env(env.unwrapped, warn=True)
+        model = PPO("MultiInputPolicy", env, n_steps=16, batch_size=8, n_epochs=1, seed=1,
+                    device="cpu")
+        model.learn(total_timesteps=16)
+        action, _ = model.predict(env.reset(seed=1)[0], deterministic=True)
+        assert env.action_space.contains(action.astype(np.float32))
+    finally:
+        env.close()
+
+
+def test_observation_keys_hold_no_dot_and_scalars_are_arrays():
+    env = gym.make("handeye/OscarReach-v0")
+    try:
+        observation, _ = env.reset(seed=1)
+        assert not [k for k in observation if "." in k]
+        assert all(isinstance(v, np.ndarray) and v.ndim >= 1 for v in observation.values())
+        assert observation["features/object/area"].shape == (1,)
+        assert env.observation_space["reference/goal_area"].shape == (1,)
+    finally:
+        env.close()
+
+
+def test_an_environment_pickles_by_its_arguments():
+    import pickle
+
+    env = gym.make("handeye/SoftArm-v0", overrides=["duration=1.0"])
+    try:
+        copy = pickle.loads(pickle.dumps(env.unwrapped))
+        try:
+            assert copy.observation_space == env.observation_space
+            first, _ = env.reset(seed=4)
+            again, _ = copy.reset(seed=4)
+            assert same([first], [again])
+            assert copy.scenario.duration == 1.0
+        finally:
+            copy.close()
+    finally:
+        env.close()
+
+
+def test_the_examples_of_docs_gymnasium_run():
+    import subprocess
+    import sys
+
+    from ..conftest import REPO
+
+    text = (REPO / "docs" / "gymnasium.md").read_text()
+    blocks = [part.split("```", 1)[0] for part in text.split("```python\n")[1:]]
+    assert len(blocks) >= 3
+    for code in blocks:
+        result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                check=False, timeout=600, cwd=REPO)
+        assert result.returncode == 0, code + result.stderr[-2000:]
 
 
 def test_four_copies_run_as_a_vector_env():
@@ -85,7 +148,7 @@ def test_any_scenario_file_is_an_environment():
     env = HandeyeEnv(SCENARIOS / "quickstart.toml", frames=False)
     try:
         observation, _ = env.reset(seed=0)
-        assert set(observation) >= {"q", "dq", "reference.q"}
+        assert set(observation) >= {"q", "dq", "reference/q"}
         assert env.step(env.action_space.sample())[1] <= 0.0
     finally:
         env.close()

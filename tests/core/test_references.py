@@ -90,12 +90,12 @@ def test_the_gymnasium_spaces_come_from_the_declarations():
                       "controller": {"name": "open-loop"},
                       "task": {"name": "pressure-hysteresis"}})
     try:
-        assert env.observation_space["reference.pressures"].shape == (2,)
+        assert env.observation_space["reference/pressures"].shape == (2,)
         fields = env.rig.task.reference_fields()
         assert [f.name for f in fields] == ["pressures"]
         observation, _ = env.reset(seed=1)
         reference = env.rig.task.reference(0.0)
-        np.testing.assert_allclose(observation["reference.pressures"],
+        np.testing.assert_allclose(observation["reference/pressures"],
                                    reference["pressures"].astype(np.float32))
     finally:
         env.close()
