@@ -8,9 +8,9 @@ Observation: a dict of float32 arrays, one per declared quantity the controller 
 and ``reference/<field>`` for every other field the task declares (what it wants), and
 optionally ``frame`` (uint8). Keys hold no ``.`` (PyTorch refuses it in module names, so
 Stable-Baselines3's ``MultiInputPolicy`` would), and a scalar is an array of shape (1,)
-(agents and their checkers want arrays, never numpy scalars). NaN (a lost feature, an encoder without velocities) becomes 0: agents need
-finite inputs; the features' own flags (``visible``, ``target_visible``) say what was
-seen.
+(agents and their checkers want arrays, never numpy scalars). NaN (a lost feature, an
+encoder without velocities) becomes 0: agents need finite inputs; the features' own flags
+(``visible``, ``target_visible``) say what was seen.
 
 Action: one float array, the concatenation of the rig's commanded quantities: valve
 pressures [Pa] within the valves' range, then joint set-points within the limits (in the

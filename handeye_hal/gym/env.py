@@ -20,8 +20,8 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
-from gymnasium.utils import EzPickle
 import numpy as np
+from gymnasium.utils import EzPickle
 
 from handeye_hal.gym.convert import ActionLayout, ObservationLayout
 from handeye_hal.overrides import apply_overrides
