@@ -55,7 +55,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
           f"{saved})")
     if result.metrics:
         print(json.dumps(result.metrics, indent=2))
-    return {"completed": 0, "interrupted": 130, "terminated": 143}.get(result.status, 2)
+    return result.exit_code
 
 
 def _cmd_export_mcap(args: argparse.Namespace) -> int:

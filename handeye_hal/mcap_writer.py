@@ -187,10 +187,12 @@ def main(argv: list[str] | None = None) -> int:
     """Write the file at ``argv[0]`` from the records on standard input."""
     import signal
 
-    # the run stops us, by its end record or by closing our input: a Ctrl-C or a SIGTERM
-    # sent to the whole process group must not cut the file short
-    for number in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(number, signal.SIG_IGN)
+    # the run stops us, by its end record or by closing our input: a Ctrl-C, SIGTERM,
+    # SIGHUP (a closed terminal) or SIGQUIT sent to the whole process group must not cut
+    # the file short
+    for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT"):
+        if hasattr(signal, name):
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
     path = (argv if argv is not None else sys.argv[1:])[0]
     stream = sys.stdin.buffer
     writer: _Writer | None = None

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import signal
 import sys
 import threading
 from collections.abc import Iterator, Mapping
@@ -44,7 +45,8 @@ class RunResult:
     ----------
     directory : Path
     status : str
-        ``"completed"``, ``"interrupted"`` (Ctrl-C), ``"terminated"`` (SIGTERM) or
+        ``"completed"``, ``"interrupted"`` (Ctrl-C), ``"terminated"`` (SIGTERM, SIGHUP,
+        SIGQUIT) or
         ``"failed"``.
     metrics : dict of str to float
     ticks : int
@@ -53,6 +55,8 @@ class RunResult:
         [s]
     overruns : int
         Real-time ticks that missed their deadline (0 for simulated time).
+    signal : int or None
+        The signal that stopped the run (SIGINT, SIGTERM, SIGHUP, SIGQUIT), else None.
     """
 
     directory: Path
@@ -62,6 +66,15 @@ class RunResult:
     sim_time: float
     wall_time: float
     overruns: int
+    signal: int | None = None
+
+    @property
+    def exit_code(self) -> int:
+        """The shell's convention: 0 completed, 128 + the signal's number when stopped by
+        one (130 Ctrl-C, 143 SIGTERM, 129 SIGHUP, 131 SIGQUIT), 2 otherwise."""
+        if self.status == "completed":
+            return 0
+        return 128 + self.signal if self.signal is not None else 2
 
 
 def run_scenario(
@@ -111,7 +124,7 @@ def run_scenario(
         recorder.update_manifest(**manifest_extra)
     log.info("run %r -> %s (realtime=%s)", scenario.name, directory, realtime)
     clock: Clock = RealTimeClock(scenario.period) if realtime else SimulatedClock(scenario.period)
-    status, error = "failed", None
+    status, error, stopped_by = "failed", None, None
     rig: Rig | None = None
     session: Session | None = None
     mcap: McapLog | None = None
@@ -141,7 +154,7 @@ def run_scenario(
                         break
             status = "completed"
         except (KeyboardInterrupt, Terminated) as exc:
-            status = _stopped(exc, recorder.rows)
+            status, stopped_by = _stopped(exc, recorder.rows), _signal_of(exc)
         except Exception as exc:
             stop = stop_signal(exc)
             if stop is None:
@@ -150,7 +163,8 @@ def run_scenario(
                 log.error("run failed after %d ticks: %s", recorder.rows, error,
                           extra={"reported": True})
                 raise
-            status = _stopped(stop, recorder.rows)  # it landed inside C++ code, before the loop
+            # it landed inside C++ code, before the loop
+            status, stopped_by = _stopped(stop, recorder.rows), _signal_of(stop)
         finally:
             with shielded() as hurry:  # a second Ctrl-C must not lose the record
                 if rig is not None:
@@ -164,9 +178,16 @@ def run_scenario(
                 recorder.close(status, ticks=ticks, sim_time=ticks * scenario.period,
                                overruns=clock.overruns, realtime=realtime, error=error,
                                metrics=metrics,
-                               tick_time=_tick_time(session.tick_times if session else []))
+                               tick_time=_tick_time(session.tick_times if session else []),
+                               **({"stop_signal": signal.Signals(stopped_by).name}
+                                  if stopped_by is not None else {}))
     return RunResult(directory, status, metrics, ticks, ticks * scenario.period,
-                     recorder.wall_time, clock.overruns)
+                     recorder.wall_time, clock.overruns, stopped_by)
+
+
+def _signal_of(exc: BaseException) -> int:
+    return signal.SIGINT if isinstance(exc, KeyboardInterrupt) else \
+        getattr(exc, "signum", signal.SIGTERM)
 
 
 def _stopped(exc: BaseException, rows: int) -> str:

@@ -1,6 +1,7 @@
 """Stopping a run by signal without losing its record.
 
-Ctrl-C (SIGINT) raises ``KeyboardInterrupt`` and SIGTERM raises :class:`Terminated`. Inside
+Ctrl-C (SIGINT) raises ``KeyboardInterrupt``; SIGTERM, SIGHUP (a closed terminal or ssh
+session) and SIGQUIT (Ctrl-\\) raise :class:`Terminated`, which names the signal. Inside
 the loop (:func:`between_ticks`) the first waits for the end of the current tick, so a signal
 does not land inside a simulator's C++ step (where exudyn would turn it into a
 ``SystemError``); a second one raises at once (as the first signal's kind), so a tick that
@@ -22,13 +23,24 @@ from collections.abc import Callable, Iterator
 from types import FrameType
 from typing import Any
 
-__all__ = ["Terminated", "between_ticks", "shielded", "stop_signal", "terminate_raises"]
+__all__ = ["STOP_SIGNALS", "Terminated", "between_ticks", "shielded", "stop_signal",
+           "terminate_raises"]
 
 log = logging.getLogger(__name__)
 
 
+STOP_SIGNALS: tuple[int, ...] = tuple(
+    getattr(signal, name) for name in ("SIGTERM", "SIGHUP", "SIGQUIT") if hasattr(signal, name))
+"""The signals that stop a run as :class:`Terminated` (those this platform has)."""
+
+
 class Terminated(BaseException):
-    """The process got SIGTERM; like KeyboardInterrupt, not an error of the run."""
+    """The process got SIGTERM, SIGHUP or SIGQUIT (``signum``); like KeyboardInterrupt,
+    not an error of the run."""
+
+    def __init__(self, signum: int = signal.SIGTERM) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
 
 
 def _main_thread() -> bool:
@@ -55,32 +67,35 @@ def _handling(signals: tuple[int, ...], handler: Handler) -> Iterator[None]:
 
 @contextlib.contextmanager
 def terminate_raises() -> Iterator[None]:
-    """Within the block, SIGTERM raises :class:`Terminated` (in the main thread)."""
+    """Within the block, SIGTERM, SIGHUP and SIGQUIT raise :class:`Terminated` (in the
+    main thread)."""
 
     def handler(signum: int, frame: FrameType | None) -> None:
-        raise Terminated
+        raise Terminated(signum)
 
-    with _handling((signal.SIGTERM,), handler):
+    with _handling(STOP_SIGNALS, handler):
         yield
 
 
 class PendingStop:
-    """The first SIGINT/SIGTERM received inside :func:`between_ticks`, raised by :meth:`check`."""
+    """The first stop signal received inside :func:`between_ticks`, raised by :meth:`check`."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
 
     def check(self) -> None:
-        """Raise ``KeyboardInterrupt`` (SIGINT) or :class:`Terminated` (SIGTERM) if one came."""
+        """Raise ``KeyboardInterrupt`` (SIGINT) or :class:`Terminated` (the others) if one
+        came."""
         if self.signum == signal.SIGINT:
             raise KeyboardInterrupt
         if self.signum is not None:
-            raise Terminated
+            raise Terminated(self.signum)
 
 
 @contextlib.contextmanager
 def between_ticks() -> Iterator[PendingStop]:
-    """Within the block SIGINT and SIGTERM are held until the caller's next ``check()``."""
+    """Within the block SIGINT and the stop signals are held until the caller's next
+    ``check()``."""
     pending = PendingStop()
 
     def handler(signum: int, frame: FrameType | None) -> None:
@@ -90,7 +105,7 @@ def between_ticks() -> Iterator[PendingStop]:
         else:  # a second one: a tick that blocks must not hold the run
             pending.check()
 
-    with _handling((signal.SIGINT, signal.SIGTERM), handler):
+    with _handling((signal.SIGINT, *STOP_SIGNALS), handler):
         yield pending
 
 
@@ -111,11 +126,12 @@ def stop_signal(exc: BaseException) -> BaseException | None:
 
 @contextlib.contextmanager
 def shielded() -> Iterator[threading.Event]:
-    """Within the block SIGINT and SIGTERM set the yielded event instead of raising."""
+    """Within the block SIGINT and the stop signals set the yielded event instead of
+    raising."""
     hurry = threading.Event()
 
     def handler(signum: int, frame: FrameType | None) -> None:
         hurry.set()
 
-    with _handling((signal.SIGINT, signal.SIGTERM), handler):
+    with _handling((signal.SIGINT, *STOP_SIGNALS), handler):
         yield hurry

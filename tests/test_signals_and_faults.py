@@ -58,7 +58,7 @@ def check_record(out: Path, status: str) -> dict:
 
 
 @pytest.mark.parametrize("signals", [("SIGINT",), ("SIGINT", "SIGINT"), ("SIGTERM",),
-                                     ("SIGTERM", "SIGINT")])
+                                     ("SIGTERM", "SIGINT"), ("SIGHUP",), ("SIGQUIT",)])
 @pytest.mark.parametrize("trial", [0, 1])
 def test_a_signal_at_a_random_moment_leaves_a_complete_record(signals, trial, tmp_path):
     out = tmp_path / "run"
@@ -70,9 +70,10 @@ def test_a_signal_at_a_random_moment_leaves_a_complete_record(signals, trial, tm
         time.sleep(float(RNG.uniform(0.0, 0.1)))
     _, err = process.communicate(timeout=60)
     status = "interrupted" if signals[0] == "SIGINT" else "terminated"
-    assert process.returncode == (130 if status == "interrupted" else 143), err
+    assert process.returncode == 128 + getattr(signal, signals[0]), err  # 130, 143, 129, 131
     assert "Traceback" not in err
-    check_record(out, status)
+    manifest = check_record(out, status)
+    assert manifest["stop_signal"] == signals[0]
     learned = out / "learned"
     assert (learned / "state.npz").is_file()  # the local-network's state, complete ...
     assert json.loads((learned / "origin.json").read_text())["run_status"] == status
