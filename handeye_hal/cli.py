@@ -76,15 +76,23 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from handeye_hal.sweep.engine import run_sweep, sweep_client
+    from handeye_hal.stopping import terminate_raises
+    from handeye_hal.sweep.engine import SweepStopped, run_sweep, sweep_client
     from handeye_hal.sweep.report import write_report
     from handeye_hal.sweep.spec import load_sweep
 
     spec = load_sweep(args.sweep, out=args.out, seeds=args.seeds)
-    points = spec.points()  # validates every point before anything runs
+    points = spec.points(progress=not args.no_progress)  # every point valid before any runs
     print(f"sweep of {spec.scenario.name}: {len(points)} runs into {spec.out}/")
-    results = run_sweep(spec, lambda: sweep_client(args.scheduler, args.workers),
-                        progress=not args.no_progress)
+    stopped: int | None = None
+    with terminate_raises():  # SIGTERM, SIGHUP, SIGQUIT stop it as Ctrl-C does
+        try:
+            results = run_sweep(spec, lambda: sweep_client(args.scheduler, args.workers),
+                                progress=not args.no_progress)
+        except SweepStopped as exc:
+            results, stopped = exc.results, exc.signum
+            print(f"handeye: {exc}; the points that ran are kept, and the same command "
+                  "resumes the sweep", file=sys.stderr)
     written = write_report(spec, results)
     done = sum(row.get("status") == "completed" for _, row in results)
     skipped = sum(bool(row.get("skipped")) for _, row in results)
@@ -93,6 +101,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     for point, row in results:
         if row.get("status") != "completed":
             print(f"  {point.name}: {row.get('status')} {row.get('error', '')}")
+    if stopped is not None:
+        return 128 + stopped
     return 0 if done == len(results) else 1
 
 
@@ -151,6 +161,17 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+
+def _positive(text: str) -> int:
+    """An argument that must be a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
+    return value
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="handeye",
@@ -198,7 +219,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--seeds", type=int, nargs="+", help="replace the file's seeds")
     sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                        help="use this Dask scheduler instead of an embedded local cluster")
-    sweep.add_argument("--workers", type=int, help="worker processes of the embedded cluster "
+    sweep.add_argument("--workers", type=_positive, help="worker processes of the embedded cluster "
                                                    "(default: one per core)")
     sweep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     sweep.set_defaults(func=_cmd_sweep)

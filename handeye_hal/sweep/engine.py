@@ -18,7 +18,9 @@ import contextlib
 import json
 import logging
 import os
+import re
 import shutil
+import signal
 import threading
 import time
 import uuid
@@ -27,10 +29,11 @@ from pathlib import Path
 from typing import Any
 
 from handeye_hal.errors import ConfigError, HandeyeError, MissingDependencyError
+from handeye_hal.stopping import Terminated
 from handeye_hal.sweep.spec import Point, SweepSpec
 
-__all__ = ["execute_point", "map_tasks", "point_status", "run_point", "run_sweep",
-           "sweep_client"]
+__all__ = ["SweepStopped", "execute_point", "map_tasks", "point_status", "run_point",
+           "run_sweep", "sweep_client"]
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +52,12 @@ def sweep_client(scheduler: str | None = None, workers: int | None = None) -> It
     """A Dask client: of the cluster at ``scheduler`` (``tcp://host:port``), or of an
     embedded local cluster of ``workers`` processes (default: one per core)."""
     distributed = _distributed()
+    if workers is not None and workers < 1:
+        raise ConfigError(f"expected at least one worker, got {workers}", path="--workers")
     if scheduler is not None:
+        if not re.fullmatch(r"(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+", scheduler):
+            raise ConfigError(f"expected the scheduler's address as tcp://HOST:PORT, got "
+                              f"{scheduler!r}", path="--scheduler")
         try:
             client = distributed.Client(scheduler, timeout="10s")
         except (OSError, TimeoutError) as exc:
@@ -184,9 +192,38 @@ def run_sweep(spec: SweepSpec, connect: Callable[[], contextlib.AbstractContextM
         else:
             pending.append(i)
     if pending:
-        with connect() as client:
-            _run_pending(spec, points, pending, rows, client, progress, on_result)
+        try:
+            with connect() as client:
+                _run_pending(spec, points, pending, rows, client, progress, on_result)
+        except (KeyboardInterrupt, Terminated) as exc:
+            for i in pending:  # what each point that did not report got to
+                rows.setdefault(i, _unreported(runs / points[i].name))
+            raise SweepStopped([(point, rows[i]) for i, point in enumerate(points)],
+                               signal.SIGINT if isinstance(exc, KeyboardInterrupt)
+                               else exc.signum) from exc
     return [(point, rows[i]) for i, point in enumerate(points)]
+
+
+class SweepStopped(Exception):
+    """A signal stopped the sweep; ``results`` holds every point's row as far as it got
+    (points stopped mid-run say ``interrupted`` or ``terminated``, points never started
+    ``not run``) and ``signum`` the signal."""
+
+    def __init__(self, results: list[tuple[Point, dict[str, Any]]], signum: int) -> None:
+        super().__init__(f"the sweep was stopped by {signal.Signals(signum).name}")
+        self.results, self.signum = results, signum
+
+
+def _unreported(directory: Path) -> dict[str, Any]:
+    """The row of a point that did not report: from its manifest, if it started."""
+    try:
+        manifest = json.loads((directory / "manifest.json").read_text())
+        status = str(manifest.get("status", "not run"))
+    except (OSError, ValueError, AttributeError):
+        return {"status": "not run", "error": "", "metrics": {}}
+    metrics = manifest.get("metrics") if isinstance(manifest.get("metrics"), dict) else {}
+    return {"status": status, "error": str(manifest.get("error") or ""),
+            "metrics": metrics or {}, "wall_time": _wall_time(directory)}
 
 
 def _run_pending(spec: SweepSpec, points: list[Point], pending: list[int],
@@ -217,7 +254,7 @@ def _run_pending(spec: SweepSpec, points: list[Point], pending: list[int],
             if on_result is not None:
                 on_result(points[i], rows[i])
             bar.update(1)
-    except KeyboardInterrupt:  # Ctrl-C: no new point starts, running ones stop and say so
+    except (KeyboardInterrupt, Terminated):  # no new point starts, running ones stop, say so
         from handeye_hal.sweep.runner import stop_points
 
         with contextlib.suppress(Exception):  # a worker that is gone has nothing running

@@ -22,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
+import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -30,6 +31,9 @@ from typing import Any
 
 from handeye_hal.errors import ConfigError
 from handeye_hal.scenario import load_scenario, parse_toml
+
+MAX_POINTS = 10_000
+"""Most points (runs) of one sweep: beyond it, validating alone takes minutes."""
 
 __all__ = ["Point", "SweepSpec", "load_sweep"]
 
@@ -74,10 +78,20 @@ class SweepSpec:
         """The swept keys, in the order of the grid."""
         return tuple(self.grid)
 
-    def points(self) -> list[Point]:
-        """Every (grid combination, seed), validated by loading its scenario."""
+    @property
+    def size(self) -> int:
+        """How many points: grid combinations times seeds."""
+        return math.prod(len(v) for v in self.grid.values()) * len(self.seeds)
+
+    def points(self, progress: bool = False) -> list[Point]:
+        """Every (grid combination, seed), validated by loading its scenario (with a
+        progress bar on standard error when that takes more than two seconds)."""
+        from tqdm import tqdm
+
         out = []
         combinations = itertools.product(*self.grid.values()) if self.grid else [()]
+        bar = tqdm(total=self.size, desc="validating", unit="point", delay=2.0,
+                   disable=not progress, leave=False, dynamic_ncols=True)
         for combination in combinations:
             values = dict(zip(self.grid, combination, strict=True))
             settings = {**self.fixed, **values}
@@ -87,6 +101,8 @@ class SweepSpec:
                 digest = config_hash(scenario.to_dict())
                 out.append(Point(values, seed, overrides, digest,
                                  _name(values, seed, digest)))
+                bar.update(1)
+        bar.close()
         return out
 
 
@@ -113,15 +129,23 @@ def _name(values: Mapping[str, Any], seed: int, digest: str) -> str:
 
 
 def _seeds(raw: Any) -> tuple[int, ...]:
-    if isinstance(raw, list) and raw and all(isinstance(s, int) and not isinstance(s, bool)
-                                             and s >= 0 for s in raw):
+    if isinstance(raw, (list, tuple)) and raw and all(
+            isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2**63 for s in raw):
+        duplicates = sorted({s for s in raw if list(raw).count(s) > 1})
+        if duplicates:
+            raise ConfigError(f"seeds {duplicates} are given twice: each seed is one run; "
+                              "list each once", path="seeds")
         return tuple(raw)
     if isinstance(raw, Mapping) and set(raw) <= {"start", "stop"} and all(
-            isinstance(raw.get(k), int) for k in ("start", "stop")) and \
-            0 <= raw["start"] < raw["stop"]:
+            isinstance(raw.get(k), int) and not isinstance(raw.get(k), bool)
+            for k in ("start", "stop")) and 0 <= raw["start"] < raw["stop"] < 2**63:
+        if raw["stop"] - raw["start"] > MAX_POINTS:
+            raise ConfigError(f"a range of {raw['stop'] - raw['start']} seeds; at most "
+                              f"{MAX_POINTS} points in one sweep: split it", path="seeds")
         return tuple(range(raw["start"], raw["stop"]))
-    raise ConfigError(f"expected a list of seeds >= 0 or {{ start = a, stop = b }} with "
-                      f"0 <= a < b, got {raw!r}", path="seeds")
+    raise ConfigError(f"expected a list of distinct seeds in [0, 2^63) or "
+                      f"{{ start = a, stop = b }} with 0 <= a < b, got {str(raw)[:80]}",
+                      path="seeds")
 
 
 def load_sweep(path: str | Path, *, out: str | Path | None = None,
@@ -156,10 +180,22 @@ def load_sweep(path: str | Path, *, out: str | Path | None = None,
         if not isinstance(values, list) or not values:
             raise ConfigError(f"expected a non-empty list of values, got {values!r}",
                               path=f"grid.{key}")
+        spelled = [_toml_value(v) for v in values]
+        twice = sorted({v for v in spelled if spelled.count(v) > 1})
+        if twice:
+            raise ConfigError(f"values {', '.join(twice)} are given twice: each value is one "
+                              "point; list each once", path=f"grid.{key}")
+    if "out" in raw and (not isinstance(raw["out"], str) or not raw["out"].strip()):
+        raise ConfigError(f"expected the sweep directory as a path string, got "
+                          f"{raw['out']!r}", path="out")
     default_out = Path("runs") / "sweeps" / path.stem
     spec = SweepSpec(scenario=scenario,
-                     seeds=tuple(seeds) if seeds else _seeds(raw.get("seeds", [0])),
+                     seeds=_seeds(list(seeds)) if seeds else _seeds(raw.get("seeds", [0])),
                      fixed=dict(fixed), grid={k: tuple(v) for k, v in grid.items()},
                      out=Path(out) if out is not None else Path(raw.get("out", default_out)),
                      source=path)
+    if spec.size > MAX_POINTS:
+        raise ConfigError(f"{spec.size} points ({' × '.join(str(len(v)) for v in grid.values())}"
+                          f" grid values × {len(spec.seeds)} seeds); at most {MAX_POINTS} in one "
+                          "sweep: split it into several sweep files", path=str(path))
     return spec

@@ -171,7 +171,8 @@ def test_a_sweep_runs_on_a_separately_started_scheduler_and_worker(tmp_path):
                 process.wait(timeout=30)
 
 
-def test_ctrl_c_stops_a_sweep_its_running_points_say_interrupted_and_none_starts(tmp_path):
+@pytest.mark.parametrize("name", ["SIGINT", "SIGTERM", "SIGHUP"])
+def test_a_signal_stops_a_sweep_its_running_points_say_so_and_none_starts(tmp_path, name):
     path = sweep_file(tmp_path, 'seeds = [1, 2, 3]\n[set]\n"duration" = 36000.0\n')
     out = tmp_path / "out"
     sweep = subprocess.Popen([sys.executable, "-m", "handeye_hal.cli", "sweep", str(path),
@@ -183,11 +184,36 @@ def test_ctrl_c_stops_a_sweep_its_running_points_say_interrupted_and_none_starts
             assert sweep.poll() is None and time.monotonic() < deadline, "no run started"
             time.sleep(0.1)
         time.sleep(2.0)
-        sweep.send_signal(signal.SIGINT)
+        sweep.send_signal(getattr(signal, name))
         output, _ = sweep.communicate(timeout=60)
     finally:
         sweep.kill()
-    assert sweep.returncode == 130, output
-    assert "handeye: interrupted" in output
+    assert sweep.returncode == 128 + getattr(signal, name), output  # 130, 143, 129
+    assert f"stopped by {name}" in output
+    assert "leaked semaphore" not in output
     statuses = [json.loads(m.read_text())["status"] for m in out.glob("runs/*/manifest.json")]
     assert statuses == ["interrupted", "interrupted"]  # the third point never started
+    with (out / "results.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert sorted(row["status"] for row in rows) == ["interrupted", "interrupted", "not run"]
+
+
+def test_duplicates_unbounded_sweeps_and_bad_addresses_are_refused(tmp_path):
+    with pytest.raises(ConfigError, match=r"seeds \[1\] are given twice"):
+        load_sweep(sweep_file(tmp_path, "seeds = [1, 1]\n"))
+    with pytest.raises(ConfigError, match=r"grid\.controller\.gain: values 2\.0 are given twice"):
+        load_sweep(sweep_file(tmp_path, '[grid]\n"controller.gain" = [2.0, 2.0]\n'))
+    with pytest.raises(ConfigError, match="a range of 100000000 seeds; at most 10000"):
+        load_sweep(sweep_file(tmp_path, "seeds = { start = 0, stop = 100000000 }\n"))
+    grid = ", ".join(str(float(v)) for v in range(1, 401))
+    with pytest.raises(ConfigError, match=r"12000 points .*at most 10000"):
+        load_sweep(sweep_file(tmp_path, f'seeds = {{ start = 0, stop = 30 }}\n[grid]\n'
+                                        f'"controller.gain" = [{grid}]\n'))
+    with pytest.raises(ConfigError, match="out: expected the sweep directory"):
+        load_sweep(sweep_file(tmp_path, "out = 3\n"))
+    with pytest.raises(ConfigError, match="--scheduler: expected the scheduler's address"), \
+            sweep_client("not a url"):
+        pass
+    with pytest.raises(ConfigError, match="--workers: expected at least one worker"), \
+            sweep_client(workers=-2):
+        pass
