@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from handeye_hal import __version__
-from handeye_hal.errors import HandeyeError, PluginNotFoundError
+from handeye_hal.errors import ConfigError, HandeyeError, PluginNotFoundError
 from handeye_hal.registry import GROUPS, default_registry
 
 __all__ = ["main"]
@@ -39,6 +39,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     overrides = [*args.set, *(["recording.mcap=true"] if args.mcap else [])]
     scenario = load_scenario(args.scenario, overrides, seed=args.seed)
+    if args.out is not None and not args.out.strip():
+        raise ConfigError("--out: expected a run directory, got an empty string")
     if args.out is None:
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         out = Path("runs") / f"{scenario.name}-{stamp}"
@@ -50,9 +52,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
                           progress=not args.no_progress, learned=learned)
     print(f"{result.status}: {result.ticks} ticks, {result.sim_time:.3f} s simulated in "
           f"{result.wall_time:.2f} s wall ({result.overruns} overruns)")
-    saved = ", learned/" if (result.directory / "learned").is_dir() else ""
+    extra = "".join(f", {name}" for name in ("learned/", "run.mcap", "can.log", "data/")
+                    if (result.directory / name.rstrip("/")).exists())
     print(f"outputs in {result.directory}/ (metrics.json, log.csv, plots/, manifest.json"
-          f"{saved})")
+          f"{extra})")
     if result.metrics:
         print(json.dumps(result.metrics, indent=2))
     return result.exit_code

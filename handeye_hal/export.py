@@ -9,13 +9,19 @@ directory; ``handeye run --mcap`` records them as the run goes.
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
+
+import numpy as np
 
 from handeye_hal.errors import ConfigError
 from handeye_hal.mcap_log import McapLog, can_messages
 from handeye_hal.recording import load_log
+from handeye_hal.scenario import load_scenario
 
 __all__ = ["export_mcap"]
+
+log_ = logging.getLogger(__name__)
 
 
 def export_mcap(directory: str | Path, out: str | Path | None = None) -> Path:
@@ -34,18 +40,31 @@ def export_mcap(directory: str | Path, out: str | Path | None = None) -> Path:
     if path.exists():
         raise ConfigError(f"{str(path)!r} exists; remove it or give --out")
     log = load_log(directory)
+    try:
+        period = float(load_scenario(config).period)
+    except ConfigError:  # a config.toml that no longer loads: the log's own spacing
+        period = float(np.median(np.diff(log["t"]))) if log.rows > 1 else 0.0
+    frames = can_messages(directory / "can.log")  # a garbled trace fails before writing
+    metadata = {}
+    for name in ("metrics", "manifest"):
+        file = directory / f"{name}.json"
+        try:
+            value = json.loads(file.read_text(encoding="utf-8")) if file.is_file() else None
+        except (OSError, ValueError) as exc:
+            log_.warning("%s is left out of the MCAP file: %s", file.name, exc)
+            continue
+        if isinstance(value, dict):
+            metadata[name] = value
+        elif value is not None:
+            log_.warning("%s is left out of the MCAP file: not a JSON object", file.name)
     mcap = McapLog(path, log.signals, config.read_text())
     try:
         for row in range(log.rows):
             values = {s.name: log[s.name][row] for s in log.signals}
             mcap.append(float(log["t"][row]), values)
-        frames, start = can_messages(directory / "can.log")
-        mcap.add_can(frames, start)
-    finally:
-        metadata = {}
-        for name in ("metrics", "manifest"):
-            file = directory / f"{name}.json"
-            if file.is_file():
-                metadata[name] = json.loads(file.read_text())
+        mcap.add_can(frames, period)
         mcap.finish(metadata)
+    except BaseException:
+        path.unlink(missing_ok=True)  # no partial file in the way of the next try
+        raise
     return path

@@ -3,12 +3,13 @@
 - **Claimed atomically**: the file is created with ``O_CREAT | O_EXCL``, so of two runs
   started at the same moment on one directory exactly one proceeds; the other gets a
   clear error and writes nothing there.
-- **Always complete**: every update goes to a temporary file of its own
-  (``tempfile.mkstemp``) and replaces the manifest with ``os.replace``; a crash leaves
-  the old manifest or the new one, never half of one.
-- **Written on a full disk**: the first manifest is padded to :data:`RESERVED` bytes; when a
+- **Always complete**: every update goes to a temporary file of its own and replaces the
+  manifest with ``os.replace``; a crash leaves the old manifest or the new one, never half
+  of one. It is strict JSON (NaN becomes null) and mode 0644 like the run's other files.
+- **Written on a full disk**: every manifest is padded to :data:`RESERVED` bytes; when a
   temporary file cannot be written (``ENOSPC``) the manifest is overwritten in place,
-  inside the space it already holds.
+  inside the space it already holds (keeping the fields that say how the run ended if the
+  whole no longer fits). On a disk full from the start no empty manifest is left.
 - **Knows its process**: the manifest names the host and process of the run, so a run
   left at ``"running"`` by a killed process is told from one still going
   (:func:`run_state`).
@@ -21,11 +22,11 @@ import errno
 import json
 import os
 import platform
-import tempfile
 from pathlib import Path
 from typing import Any
 
 from handeye_hal.errors import ConfigError
+from handeye_hal.files import json_ready, write_text_atomic
 
 __all__ = ["RESERVED", "Manifest", "read_manifest", "run_state"]
 
@@ -56,50 +57,66 @@ class Manifest:
         except OSError as exc:
             raise ConfigError(f"cannot create {str(self.path)!r}: {exc.strerror}; choose "
                               "another --out") from exc
-        with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
-            handle.write(self._text().ljust(RESERVED))
+        try:
+            with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
+                handle.write(self._text().ljust(RESERVED))
+        except OSError as exc:  # an already full disk: leave no empty claim behind
+            self.path.unlink(missing_ok=True)
+            raise ConfigError(f"cannot write {str(self.path)!r}: {exc.strerror}; free some "
+                              "space or choose another --out") from exc
 
     def update(self, **fields: Any) -> None:
         """Add or change fields and write the manifest (atomically when there is room)."""
         self.fields.update(fields)
         text = self._text()
-        try:
-            descriptor, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=".manifest-",
-                                               suffix=".json")
-            try:
-                with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
-                    handle.write(text)
-                os.replace(tmp, self.path)
-            except BaseException:
-                Path(tmp).unlink(missing_ok=True)
-                raise
+        try:  # padded as the first: the reserved space stays for a full disk later
+            write_text_atomic(self.path, text.ljust(RESERVED))
         except OSError as exc:
             if exc.errno not in (errno.ENOSPC, errno.EDQUOT):
                 raise
             self._overwrite_in_place(text)
 
     def _overwrite_in_place(self, text: str) -> None:
-        """On a full disk: write into the space the manifest already has."""
+        """On a full disk: write into the space the manifest already has; a manifest that
+        has outgrown it keeps what says how the run ended (status, error, ticks, times) and
+        says it was shortened."""
         data = text.encode("utf-8")
         with self.path.open("r+b") as handle:
             size = handle.seek(0, os.SEEK_END)
+            if len(data) > size:
+                essential = {k: v for k, v in self.fields.items() if k in _ESSENTIAL}
+                essential["shortened"] = "the disk was full: fields other than these are lost"
+                data = _dump(essential).encode("utf-8")[:size]
             handle.seek(0)
-            handle.write(data[:size] if len(data) > size else data.ljust(size))
+            handle.write(data.ljust(size))
 
     def _text(self) -> str:
-        return json.dumps(self.fields, indent=2) + "\n"
+        return _dump(self.fields)
+
+
+_ESSENTIAL = ("scenario", "status", "seed", "error", "ticks", "sim_time", "wall_time",
+              "started", "finished", "host", "pid", "process_started", "stop_signal")
+
+
+def _dump(fields: dict[str, Any]) -> str:
+    """Strict JSON: a NaN or infinity becomes null."""
+    return json.dumps(json_ready(fields), indent=2, allow_nan=False) + "\n"
 
 
 def read_manifest(directory: str | Path) -> dict[str, Any]:
     """The manifest of a run directory (padding and all), or raise ConfigError."""
     path = Path(directory) / "manifest.json"
     try:
-        return dict(json.loads(path.read_text(encoding="utf-8")))
+        data = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{str(directory)!r} is not a run directory (no manifest.json)"
                           ) from None
     except (OSError, ValueError) as exc:
         raise ConfigError(f"{str(path)!r} is not readable: {exc}") from exc
+    if not isinstance(data, dict):
+        raise ConfigError(f"{str(path)!r} is no run manifest: expected a JSON object, got "
+                          f"{type(data).__name__} {str(data)[:40]}")
+    return data
 
 
 def run_state(manifest: dict[str, Any]) -> str:
@@ -109,8 +126,8 @@ def run_state(manifest: dict[str, Any]) -> str:
     if status != "running" or manifest.get("host") != platform.node():
         return status
     pid = manifest.get("pid")
-    if not isinstance(pid, int) or pid == os.getpid():
-        return status
+    if not isinstance(pid, int) or not 0 < pid < 2**22 or pid == os.getpid():
+        return status  # (Linux's pids are below 2^22; anything else names no process)
     try:
         os.kill(pid, 0)
     except ProcessLookupError:

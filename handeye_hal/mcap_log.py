@@ -135,12 +135,18 @@ class McapLog:
         self.append(tick.t, tick.values, tick.observation.frame,
                     self._poses() if self._poses is not None else None)
 
-    def add_can(self, frames: Iterable[tuple[float, int, bool, bytes]], start: float) -> int:
-        """CAN frames (wall timestamp, id, extended, data), their times counted from
-        ``start`` (the run's first frame); returns how many."""
-        rows = [[max(0.0, stamp - start), stamp, arbitration_id, extended, data.hex()]
-                for stamp, arbitration_id, extended, data in frames]
-        self._send(b"C", 0.0, json.dumps(rows).encode())
+    def add_can(self, frames: Iterable[tuple[float, int, bool, bytes]], period: float
+                ) -> int:
+        """CAN frames (wall timestamp, id, extended, data) on the run's simulated time
+        (:func:`can_sim_times`, ``period`` the control period [s]); returns how many."""
+        frames = list(frames)
+        times = can_sim_times([f[0] for f in frames],
+                              [f[0] for f in frames if f[1] == 0x080 and not f[3]], period)
+        rows = [[t, stamp, arbitration_id, extended, data.hex()]
+                for t, (stamp, arbitration_id, extended, data) in zip(times, frames,
+                                                                       strict=True)]
+        if rows:
+            self._send(b"C", 0.0, json.dumps(rows).encode())
         return len(rows)
 
     def finish(self, metadata: Mapping[str, Mapping[str, Any]]) -> None:
@@ -177,15 +183,47 @@ def _widen(pipe: Any) -> None:
         pass  # another OS, or a smaller limit: slower, not wrong
 
 
-def can_messages(path: Path) -> tuple[list[tuple[float, int, bool, bytes]], float]:
-    """The frames of a bus trace python-can can read (``can.log``), and the first's time;
-    none without python-can or the file."""
+def can_messages(path: Path) -> list[tuple[float, int, bool, bytes]]:
+    """The frames of a bus trace python-can can read (``can.log``); none without python-can
+    or the file.
+
+    Raises
+    ------
+    ConfigError
+        The file is no trace python-can reads.
+    """
     if not path.is_file():
-        return [], 0.0
+        return []
     try:
         import can
     except ImportError:
-        return [], 0.0
-    frames = [(float(m.timestamp), int(m.arbitration_id), bool(m.is_extended_id),
-               bytes(m.data)) for m in can.LogReader(str(path))]
-    return frames, (frames[0][0] if frames else 0.0)
+        return []
+    try:
+        with can.LogReader(str(path)) as reader:
+            return [(float(m.timestamp), int(m.arbitration_id), bool(m.is_extended_id),
+                     bytes(m.data)) for m in reader]
+    except Exception as exc:  # python-can's readers raise what their parsers meet
+        raise ConfigError(f"{str(path)!r} is no CAN trace python-can reads: "
+                          f"{type(exc).__name__}: {exc}") from exc
+
+
+def can_sim_times(stamps: list[float], syncs: list[float], period: float) -> list[float]:
+    """The frames' wall stamps [s] on the run's simulated time [s].
+
+    The k-th SYNC (k = 1, 2, ...) is sent when tick k − 1 advances the plant, at simulated
+    time k·period; a frame between two SYNCs is placed by linear interpolation between
+    them, one after the last SYNC at wall-clock rate from it. Without SYNCs (a trace of
+    another kind), the wall time since the first frame. Start-up frames before the first
+    SYNC are placed before it at wall-clock rate, and never before 0.
+    """
+    if not stamps:
+        return []
+    if not syncs:
+        return [max(0.0, s - stamps[0]) for s in stamps]
+    wall = np.asarray(syncs, dtype=float)
+    sim = period * np.arange(1, len(syncs) + 1)
+    values = np.interp(stamps, wall, sim)
+    before, after = np.asarray(stamps) < wall[0], np.asarray(stamps) > wall[-1]
+    values[before] = sim[0] + (np.asarray(stamps)[before] - wall[0])
+    values[after] = sim[-1] + (np.asarray(stamps)[after] - wall[-1])
+    return [float(v) for v in np.maximum(values, 0.0)]

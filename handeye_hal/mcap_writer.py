@@ -98,6 +98,11 @@ def _read(stream: BinaryIO, n: int) -> bytes | None:
     return data if len(data) == n else None
 
 
+_SCHEMA_OF = {"/camera": "foxglove.CompressedImage", "/tf": "foxglove.FrameTransforms",
+              "/can": "handeye.CanFrame"}
+"""The schema of each topic besides /signals."""
+
+
 class _Writer:
     """Turns the records into the file's channels and messages."""
 
@@ -117,9 +122,6 @@ class _Writer:
                                 {"type": "array"}) | {"description": f"{description} [{unit}]"}
         schema = {"type": "object", "properties": properties}
         self._channels = {"/signals": self._channel("/signals", "handeye.Signals", schema)}
-        for topic, name in (("/camera", "foxglove.CompressedImage"),
-                            ("/tf", "foxglove.FrameTransforms"), ("/can", "handeye.CanFrame")):
-            self._channels[topic] = self._channel(topic, name, SCHEMAS[name])
         self._writer.add_metadata("config", {"scenario.toml": header["config"]})
         self._pose_names: list[str] = []
 
@@ -130,6 +132,9 @@ class _Writer:
                                              schema_id=schema_id)
 
     def _add(self, topic: str, t: float, message: Any) -> None:
+        if topic not in self._channels:  # declared with its first message: no empty channels
+            name = _SCHEMA_OF[topic]
+            self._channels[topic] = self._channel(topic, name, SCHEMAS[name])
         ns = round(t * 1e9)
         self._writer.add_message(self._channels[topic], log_time=ns, publish_time=ns,
                                  data=json.dumps(message, separators=(",", ":")).encode())

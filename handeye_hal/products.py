@@ -14,6 +14,7 @@ import math
 from collections.abc import Mapping
 from pathlib import Path
 
+from handeye_hal.files import write_text_atomic
 from handeye_hal.plotting import plot_standard
 from handeye_hal.runlog import RunLog
 from handeye_hal.signals import qualified
@@ -38,9 +39,10 @@ def score(task: Task, run_log: RunLog) -> dict[str, float]:
 
 
 def write_metrics(directory: Path, metrics: Mapping[str, float]) -> None:
-    """``metrics.json``: non-finite values as ``null`` (JSON has no NaN)."""
+    """``metrics.json``: non-finite values as ``null`` (JSON has no NaN), replaced in one
+    step (a full disk leaves the old file or none, never an empty one)."""
     clean = {k: (float(v) if math.isfinite(float(v)) else None) for k, v in metrics.items()}
-    (Path(directory) / "metrics.json").write_text(json.dumps(clean, indent=2) + "\n")
+    write_text_atomic(Path(directory) / "metrics.json", json.dumps(clean, indent=2) + "\n")
 
 
 def write_products(task: Task, run_log: RunLog, directory: Path, title: str,

@@ -74,7 +74,8 @@ def package_versions() -> dict[str, str]:
 def load_log(directory: str | Path) -> RunLog:
     """Load a run's log: every declared signal as an array of its shape, (N, *shape).
 
-    Rows cut short by a crash are dropped. ``log["q"]`` is (N, n_joints);
+    Rows cut short by a crash are dropped (a last line without its line end, whatever
+    its number of fields). ``log["q"]`` is (N, n_joints);
     ``log.as_columns()`` gives the CSV's columns one by one.
 
     Raises
@@ -86,10 +87,12 @@ def load_log(directory: str | Path) -> RunLog:
     try:
         declared = json.loads((directory / "log.columns.json").read_text(encoding="utf-8"))
         signals = [Signal.from_json(item) for item in declared["signals"]]
-        with (directory / "log.csv").open(newline="", encoding="utf-8") as handle:
-            reader = csv.reader(handle)
-            header = next(reader)
-            rows = [row for row in reader if len(row) == len(header)]
+        text = (directory / "log.csv").read_text(encoding="utf-8")
+        if not text.endswith("\n"):  # a row cut inside its last field by a crash: it is
+            text = text[:text.rfind("\n") + 1]  # not the value that was recorded
+        reader = csv.reader(io.StringIO(text, newline=""))
+        header = next(reader)
+        rows = [row for row in reader if len(row) == len(header)]
     except (OSError, ValueError, KeyError, TypeError, StopIteration) as exc:
         raise ConfigError(f"{str(directory)!r} holds no readable run log (log.csv with "
                           f"log.columns.json): {exc}") from exc
@@ -103,6 +106,21 @@ def load_log(directory: str | Path) -> RunLog:
         raise ConfigError(f"{directory}/log.csv holds a value that is not a number: {exc}"
                           ) from exc
     return RunLog(signals, table)
+
+
+def _refuse_foreign(directory: Path) -> None:
+    """A run goes into a new or empty directory: one holding other files (and no run, which
+    the manifest's claim refuses) would be mixed with the run's."""
+    if not directory.is_dir() or (directory / "manifest.json").exists():
+        return
+    try:
+        held = sorted(entry.name for entry in directory.iterdir())
+    except OSError:
+        return  # creating the run's files says what is wrong
+    if held:
+        raise ConfigError(f"{str(directory)!r} exists and holds other files "
+                          f"({', '.join(held[:3])}{', ...' if len(held) > 3 else ''}); choose "
+                          "a new or empty run directory (--out)")
 
 
 class RunRecorder:
@@ -142,6 +160,7 @@ class RunRecorder:
         self._saved_levels: dict[str, int] = {}
         self._start_wall = time.perf_counter()
 
+        _refuse_foreign(self.directory)
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
         except OSError as exc:

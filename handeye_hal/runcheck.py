@@ -13,6 +13,7 @@ from pathlib import Path
 
 from handeye_hal.errors import ConfigError
 from handeye_hal.manifest import read_manifest, run_state
+from handeye_hal.recording import load_log
 
 __all__ = ["RunCheck", "check_run", "find_runs"]
 
@@ -29,11 +30,13 @@ class RunCheck:
     has_metrics: bool
     has_learned: bool
     error: str | None
+    log_problem: str | None = None
+    """Why the log does not load (``load_log``), or None."""
 
     @property
     def consistent(self) -> bool:
-        """The log holds as many rows as the manifest says ticks were recorded."""
-        return self.ticks is None or self.ticks == self.rows
+        """The log loads and holds as many rows as the manifest says ticks were recorded."""
+        return self.log_problem is None and (self.ticks is None or self.ticks == self.rows)
 
     def lines(self) -> list[str]:
         out = [f"{self.directory}: {self.state} ({self.scenario})"]
@@ -42,6 +45,8 @@ class RunCheck:
                    + ("" if self.consistent else "  MISMATCH"))
         out.append(f"  metrics.json {'yes' if self.has_metrics else 'no'}; learned/ "
                    f"{'yes' if self.has_learned else 'no'}")
+        if self.log_problem:
+            out.append(f"  the log does not load: {self.log_problem}")
         if self.error:
             out.append(f"  error: {self.error}")
         if self.state == "killed":
@@ -67,12 +72,19 @@ def check_run(directory: str | Path) -> RunCheck:
     directory = Path(directory)
     manifest = read_manifest(directory)
     ticks = manifest.get("ticks")
+    problem = None
+    try:
+        rows = load_log(directory).rows
+    except ConfigError as exc:
+        problem, rows = str(exc), _rows(directory)
+    error = manifest.get("error")
     return RunCheck(directory=directory, state=run_state(manifest),
                     scenario=str(manifest.get("scenario", "?")),
-                    ticks=ticks if isinstance(ticks, int) else None, rows=_rows(directory),
+                    ticks=ticks if isinstance(ticks, int) and not isinstance(ticks, bool)
+                    else None, rows=rows,
                     has_metrics=(directory / "metrics.json").is_file(),
                     has_learned=(directory / "learned" / "state.json").is_file(),
-                    error=manifest.get("error"))
+                    error=None if error is None else str(error), log_problem=problem)
 
 
 def find_runs(root: str | Path, depth: int = 4) -> Iterator[Path]:

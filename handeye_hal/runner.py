@@ -173,7 +173,7 @@ def run_scenario(
                 if rig is not None:
                     rig.close()
                 if mcap is not None:
-                    finish_mcap(mcap, directory, metrics, status)
+                    finish_mcap(mcap, directory, metrics, status, scenario.period)
                 ticks = recorder.rows
                 recorder.close(status, ticks=ticks, sim_time=ticks * scenario.period,
                                overruns=clock.overruns, realtime=realtime, error=error,
@@ -197,14 +197,13 @@ def _stopped(exc: BaseException, rows: int) -> str:
     return status
 
 
-def finish_mcap(mcap: McapLog, directory: Path, metrics: dict[str, float], status: str
-                ) -> None:
+def finish_mcap(mcap: McapLog, directory: Path, metrics: dict[str, float], status: str,
+                period: float) -> None:
     """The CAN trace's frames, the metrics and the status into ``run.mcap``, then its
     summary; never raises (the log matters more)."""
     try:
         try:
-            frames, start = can_messages(directory / "can.log")
-            mcap.add_can(frames, start)
+            mcap.add_can(can_messages(directory / "can.log"), period)
         finally:  # the file gets its metrics and summary even without the CAN trace
             mcap.finish({"metrics": metrics, "manifest": {"status": status}})
     except Exception as exc:

@@ -232,6 +232,11 @@ def load_scenario(
     return parse_scenario(raw, source=path, registry=registry)
 
 
+MAX_TICKS = 10_000_000
+"""Most ticks of one run: the recorder keeps the whole log in memory (10^7 rows of a
+hundred columns are 8 GB) and a run beyond it would take days."""
+
+
 def parse_toml(text: str, where: str) -> dict[str, Any]:
     """TOML text as data; any problem is a :class:`ConfigError` naming ``where``."""
     try:
@@ -250,7 +255,7 @@ def parse_scenario(
     registry = registry or default_registry
     top = {k: v for k, v in raw.items() if k not in _SECTIONS}
     fields = bind_parameters(_top_level, top, path="scenario")
-    if not _NAME.match(fields["name"]):
+    if not _NAME.fullmatch(fields["name"]):
         raise ConfigError(f"must be a plain name of letters, digits, '.', '_' and '-' (at "
                           f"most 100, it names the run directory), got {fields['name']!r}",
                           path="scenario.name")
@@ -262,8 +267,15 @@ def parse_scenario(
             f"got {fields['period']}",
             path="scenario.period",
         )
-    if fields["seed"] < 0:
-        raise ConfigError(f"must be >= 0, got {fields['seed']}", path="scenario.seed")
+    ticks = fields["duration"] / fields["period"]
+    if ticks > MAX_TICKS + 1:
+        raise ConfigError(
+            f"{fields['duration']:g} s at a period of {fields['period']:g} s is {ticks:.3g} "
+            f"ticks; at most {MAX_TICKS:.0e} in one run (its log is kept whole): shorten the "
+            "duration or lengthen the period", path="scenario.duration")
+    if not 0 <= fields["seed"] < 2**63:
+        raise ConfigError(f"must be in [0, 2^63), got {str(fields['seed'])[:30]}",
+                          path="scenario.seed")
 
     plant = _plugin(raw, "plant", "plants", registry, required=False)
     drivers_raw = raw.get("drivers", [])
@@ -300,9 +312,10 @@ def _perception(raw: Any, registry: Registry) -> dict[str, PluginConfig]:
                           path="perception")
     out = {}
     for label, table in raw.items():
-        if not label.isidentifier():
-            raise ConfigError("a perceiver's label must be an identifier (letters, digits, "
-                              "_)", path=f"perception.{label}")
+        if not (label.isascii() and label.isidentifier()):
+            raise ConfigError(f"a perceiver's label must be an ASCII identifier (letters "
+                              f"a-z, A-Z, digits, _; it names the log's columns), got "
+                              f"{label!r}", path="perception")
         out[label] = _plugin_table(table, f"perception.{label}", "perceivers", registry)
     return out
 

@@ -73,10 +73,15 @@ class PolicyController(Controller):
     def reset(self, rng: np.random.Generator) -> None:
         if self._policy is None:
             try:
-                self._policy = self.factory(self.actions, **self.options)
+                policy = self.factory(self.actions, **self.options)
             except TypeError as exc:
                 raise ConfigError(f"the policy factory refused its options: {exc}",
                                   path="options") from exc
+            if not callable(policy):
+                raise ConfigError(f"the policy factory gave {type(policy).__name__}, not a "
+                                  "policy: expected a factory (layout, **options) -> "
+                                  "policy(observation) -> action", path="policy")
+            self._policy = policy
         self._layout = None
 
     def step(self, observation: Observation, reference: Reference) -> Command:

@@ -120,3 +120,45 @@ def test_export_mcap_of_a_run_directory_with_a_can_trace(tmp_path):
         export_mcap(tmp_path / "run")
     with pytest.raises(ConfigError, match="not a run directory"):
         export_mcap(tmp_path)
+
+
+def channel_topics(path):
+    with open(path, "rb") as f:
+        return {channel.topic for channel in make_reader(f).get_summary().channels.values()}
+
+
+def test_can_frames_are_on_simulated_time_and_no_channel_is_empty(tmp_path):
+    """A lock-step trace: the k-th SYNC at k periods of simulated time, the TPDOs that
+    answer it just after; the quickstart has no camera, poses or bus, so no such channel."""
+    run_scenario(load_scenario(SCENARIOS / "quickstart.toml"), tmp_path / "run",
+                 progress=False)
+    assert channel_topics(export_mcap(tmp_path / "run", tmp_path / "plain.mcap")) == \
+        {"/signals"}
+    with can.Logger(str(tmp_path / "run" / "can.log")) as trace:
+        for k in range(1, 4):  # wall clock: 1000 s on, 3 ms per tick
+            wall = 1000.0 + 0.003 * k
+            trace.on_message_received(can.Message(timestamp=wall, arbitration_id=0x080,
+                                                  data=b"", is_extended_id=False))
+            trace.on_message_received(can.Message(timestamp=wall + 0.001,
+                                                  arbitration_id=0x181, data=b"\x01" * 6,
+                                                  is_extended_id=False))
+    path = export_mcap(tmp_path / "run")
+    with open(path, "rb") as f:
+        stamps = [m.log_time / 1e9 for _, _, m in make_reader(f).iter_messages(topics=["/can"])]
+    period = load_scenario(tmp_path / "run" / "config.toml").period
+    np.testing.assert_allclose(stamps[0::2], [period, 2 * period, 3 * period])  # SYNCs
+    assert all(stamps[i] < stamps[i + 1] for i in range(len(stamps) - 1))
+    assert "/camera" not in channel_topics(path)
+
+
+def test_a_garbled_run_directory_exports_or_says_why_and_leaves_no_partial_file(tmp_path):
+    run_scenario(load_scenario(SCENARIOS / "quickstart.toml"), tmp_path / "run",
+                 progress=False)
+    (tmp_path / "run" / "metrics.json").write_text("{not json")
+    (tmp_path / "run" / "manifest.json").write_text("42")
+    path = export_mcap(tmp_path / "run", tmp_path / "a.mcap")  # left out, with a warning
+    assert_same_samples(path, load_log(tmp_path / "run"))
+    (tmp_path / "run" / "can.log").write_bytes(b"\x00\xff garbage \x89PNG\n" * 50)
+    with pytest.raises(ConfigError, match="no CAN trace python-can reads"):
+        export_mcap(tmp_path / "run", tmp_path / "b.mcap")
+    assert not (tmp_path / "b.mcap").exists()

@@ -120,7 +120,7 @@ class LocalNetworkController(Controller, LearnedState):
         *,
         hidden: int = 25,
         total_pressure: Pascals = 4.4e5,
-        method: str = "cg",
+        method: Literal["bp", "sd", "fr", "cg", "bfgs"] = "cg",
         learning: Literal["inline", "thread", "process", "frozen"] = "inline",
         evaluations_per_round: int = 40,
         granularity: tuple[int, ...] = (6,),

@@ -12,10 +12,15 @@ from typing import Literal
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
+from handeye_hal.errors import ConfigError
 
 __all__ = ["Network"]
 
 Activation = Literal["sigmoid", "tanh"]
+
+MAX_WEIGHTS = 1_000_000
+"""Most weights of one network: its learners keep several copies and a sample set times
+the hidden layer in memory (a 10^8-unit layer asked for 429 GiB)."""
 
 
 @dataclass(frozen=True)
@@ -35,6 +40,17 @@ class Network:
     n_hidden: int
     n_outputs: int
     activation: Activation = "sigmoid"
+
+    def __post_init__(self) -> None:
+        for name in ("n_inputs", "n_hidden", "n_outputs"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"a network needs at least one unit per layer, got "
+                                  f"{name} = {getattr(self, name)}")
+        if self.n_weights > MAX_WEIGHTS:
+            raise ConfigError(f"a network of {self.n_inputs} → {self.n_hidden} → "
+                              f"{self.n_outputs} units has {self.n_weights} weights; at most "
+                              f"{MAX_WEIGHTS} (the thesis's networks have tens to hundreds of "
+                              "hidden units): use fewer hidden units")
 
     @property
     def n_weights(self) -> int:

@@ -137,6 +137,15 @@ class CanEncoders(Robot):
         return JointState(t=stamp, q=q, dq=np.full(q.size, np.nan))
 
 
+def _check_node_ids(node_ids: tuple[int, ...]) -> None:
+    """CANopen node IDs: distinct whole numbers 1-127 (0 addresses every node in NMT)."""
+    if not node_ids or len(set(node_ids)) != len(node_ids) or not all(
+            isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 127
+            for n in node_ids):
+        raise ConfigError(f"expected distinct CANopen node IDs in 1..127, got "
+                          f"{list(node_ids)}", path="node_ids")
+
+
 def _joints(node_ids: tuple[int, ...], joint_names: tuple[str, ...]) -> tuple[str, ...]:
     if joint_names and len(joint_names) != len(node_ids):
         raise ConfigError(f"expected one joint name per node ({len(node_ids)}), got "
@@ -191,9 +200,7 @@ class CanValveDriver(Driver, Steppable):
                  heartbeat_time: Seconds = 0.1, master_timeout: Seconds = 0.5,
                  timeout: Seconds = 2.0, bus_options: dict[str, Any] | None = None,
                  trace: str = "can.log") -> None:
-        if not node_ids or len(set(node_ids)) != len(node_ids):
-            raise ConfigError(f"expected distinct node IDs, got {list(node_ids)}",
-                              path="node_ids")
+        _check_node_ids(node_ids)
         if period <= 0 or timeout <= 0 or heartbeat_time <= 0:
             raise ConfigError("period, timeout and heartbeat_time must be > 0 s")
         if Path(trace).name != trace or Path(trace).suffix.lower() not in TRACE_SUFFIXES:
@@ -269,6 +276,7 @@ class CanEncoderDriver(Driver):
                  node_ids: tuple[int, ...] = (1,), joint_names: tuple[str, ...] = (),
                  half_range: Radians = 0.8727, bitrate: int = 1_000_000,
                  timeout: Seconds = 2.0, bus_options: dict[str, Any] | None = None) -> None:
+        _check_node_ids(node_ids)
         self.link = CanLink.shared(interface=interface, channel=channel, node_ids=node_ids,
                                    bitrate=bitrate, timeout=timeout,
                                    bus_options=dict(bus_options or {}))
