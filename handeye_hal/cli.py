@@ -84,6 +84,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     from handeye_hal.sweep.report import write_report
     from handeye_hal.sweep.spec import load_sweep
 
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers: expected at least one worker, got {args.workers}")
     spec = load_sweep(args.sweep, out=args.out, seeds=args.seeds)
     points = spec.points(progress=not args.no_progress)  # every point valid before any runs
     print(f"sweep of {spec.scenario.name}: {len(points)} runs into {spec.out}/")
@@ -165,16 +167,6 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 
 
-def _positive(text: str) -> int:
-    """An argument that must be a whole number >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected at least 1, got {value}")
-    return value
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="handeye",
@@ -222,7 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--seeds", type=int, nargs="+", help="replace the file's seeds")
     sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
                        help="use this Dask scheduler instead of an embedded local cluster")
-    sweep.add_argument("--workers", type=_positive, help="worker processes of the embedded cluster "
+    sweep.add_argument("--workers", type=int, help="worker processes of the embedded cluster "
                                                    "(default: one per core)")
     sweep.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     sweep.set_defaults(func=_cmd_sweep)

@@ -39,6 +39,9 @@ def apply_overrides(raw: Mapping[str, Any], overrides: Sequence[str]) -> dict[st
             value = parsed["v"] if list(parsed) == ["v"] else text
         except (tomllib.TOMLDecodeError, RecursionError):
             value = text
+        except ValueError as exc:  # an integer of more digits than Python converts (4300)
+            raise ConfigError(f"the value of the override {key.strip()!r} is no number a "
+                              f"scenario can hold: {exc}") from exc
         parts = key.strip().split(".")
         node: Any = data
         for depth, part in enumerate(parts[:-1]):

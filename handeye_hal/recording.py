@@ -105,6 +105,10 @@ def load_log(directory: str | Path) -> RunLog:
     except ValueError as exc:
         raise ConfigError(f"{directory}/log.csv holds a value that is not a number: {exc}"
                           ) from exc
+    if "t" in header and not np.all(np.isfinite(table[:, header.index("t")])):
+        bad = int(np.argmin(np.isfinite(table[:, header.index("t")])))
+        raise ConfigError(f"{directory}/log.csv: the time t of row {bad + 1} is not a finite "
+                          "number; the log is corrupt")
     return RunLog(signals, table)
 
 

@@ -243,6 +243,8 @@ def parse_toml(text: str, where: str) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{where}: malformed TOML: {exc}") from exc
+    except ValueError as exc:  # Python's limit on integer digits (4300)
+        raise ConfigError(f"{where}: a number TOML cannot hold here: {exc}") from exc
     except RecursionError:
         raise ConfigError(f"{where}: tables or arrays nested too deeply for a scenario") \
             from None

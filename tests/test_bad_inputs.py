@@ -37,14 +37,63 @@ def places(tmp_path_factory):
                  "--no-progress"]) == 0
     nested = "name = \"deep\"\nx = " + "{a = " * 5000 + "1" + "}" * 5000 + "\n"
     (root / "deeply-nested.toml").write_text(nested)
+    made = _made_inputs(root)
     return {"file": root / "file", "empty-dir": root / "empty-dir",
             "finished-run": root / "finished-run", "no-such-dir": root / "nowhere",
             "deeply-nested.toml": root / "deeply-nested.toml",
-            "sweep-unknown-key.toml": CORPUS / "sweep-unknown-key.toml", "root": root}
+            "sweep-unknown-key.toml": CORPUS / "sweep-unknown-key.toml", "root": root,
+            **made}
+
+
+def _made_inputs(root: Path) -> dict[str, Path]:
+    """Broken run directories, sample files and sweep files the cases name."""
+    import os
+    import shutil
+
+    made: dict[str, Path] = {}
+    for name, text in (("manifest-42", "42"), ("manifest-null", "null"),
+                       ("manifest-list", "[1, 2]")):
+        made[name] = root / name
+        shutil.copytree(root / "finished-run", made[name])
+        (made[name] / "manifest.json").write_text(text)
+    made["garbled-can-run"] = root / "garbled-can-run"
+    shutil.copytree(root / "finished-run", made["garbled-can-run"])
+    (made["garbled-can-run"] / "can.log").write_bytes(b"\x00\xff not a trace \x89\n" * 20)
+    made["infinite-time-run"] = root / "infinite-time-run"
+    shutil.copytree(root / "finished-run", made["infinite-time-run"])
+    log = made["infinite-time-run"] / "log.csv"
+    lines = log.read_text().splitlines()
+    lines[-1] = "inf" + lines[-1][lines[-1].index(","):]
+    log.write_text("\n".join(lines) + "\n")
+    made["nonempty-dir"] = root / "nonempty-dir"
+    made["nonempty-dir"].mkdir()
+    (made["nonempty-dir"] / "notes.txt").write_text("mine")
+    for name, arrays in (("scalar.npz", {"x": np.float64(1.0), "y": np.float64(2.0)}),
+                         ("empty.npz", {"x": np.zeros((0, 3)), "y": np.zeros((0, 1))}),
+                         ("huge-values.npz", {"x": np.full((10, 3), 1e300),
+                                              "y": np.ones((10, 1))})):
+        made[name] = root / name
+        np.savez(made[name], **arrays)
+    made["huge-header.npz"] = root / "huge-header.npz"
+    header = {"descr": "<f8", "fortran_order": False, "shape": (10**11,)}
+    with zipfile.ZipFile(made["huge-header.npz"], "w") as archive, \
+            archive.open("x.npy", "w") as member:
+        np.lib.format.write_array_header_1_0(member, header)
+        member.write(b"\0" * 64)
+    made["dev-zero.npz"] = root / "dev-zero.npz"
+    os.symlink("/dev/zero", made["dev-zero.npz"])
+    made["fifo.npz"] = root / "fifo.npz"
+    os.mkfifo(made["fifo.npz"])
+    for name, body in (("sweep-out-3.toml", "out = 3\n"),
+                       ("sweep-seeds-twice.toml", "seeds = [1, 1]\n")):
+        made[name] = root / name
+        made[name].write_text(f'scenario = "{CORPUS / "base.toml"}"\n' + body)
+    return made
 
 
 def _argv(case, places, tmp_path):
     args = [str(places[a[1:]]) if a.startswith("@") else a for a in case.get("args", [])]
+    args = [a.replace("{5000 digits}", "9" * 5000) for a in args]
     command = case.get("command", "run")
     if command != "run":
         return [command, *args]
@@ -68,7 +117,7 @@ def test_a_bad_input_gets_one_clear_line(case, places, tmp_path, capsys, monkeyp
 
 
 def test_the_corpus_is_large_and_names_keys():
-    assert len(CASES) >= 70
+    assert len(CASES) >= 100
     assert sum("." in c["expect"].split(":")[0] for c in CASES) >= 40  # a key path leads
 
 
@@ -142,3 +191,51 @@ def test_a_corrupt_learned_state_is_refused_in_one_line(kind, learned, tmp_path,
     assert expect in lines[0], lines[0]
     manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
     assert manifest["status"] == "failed"  # and the run says why
+
+
+def test_list_runs_goes_on_past_a_broken_directory(places, capsys):
+    status = main(["list-runs", str(places["root"])])
+    out = capsys.readouterr().out
+    assert status == 0
+    assert "unreadable" in out and "manifest-42" in out
+    assert "completed" in out  # the good runs are listed too
+
+
+@pytest.mark.parametrize("damage", ["columns-missing", "columns-garbage", "header-renamed",
+                                    "cut-in-a-field"])
+def test_check_run_says_a_run_whose_log_does_not_load_is_not_sound(places, tmp_path, damage,
+                                                                 capsys):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(places["finished-run"], run)
+    log, columns = run / "log.csv", run / "log.columns.json"
+    if damage == "columns-missing":
+        columns.unlink()
+    elif damage == "columns-garbage":
+        columns.write_text("{garbage")
+    elif damage == "header-renamed":
+        text = log.read_text()
+        log.write_text("time" + text[1:])
+    else:  # the last row cut inside its last field, as a crash would leave it
+        text = log.read_text().rstrip("\n")
+        log.write_text(text[:-3])
+    status = main(["check-run", str(run)])
+    out = capsys.readouterr().out
+    if damage == "cut-in-a-field":
+        assert "MISMATCH" in out and status == 1  # the cut row is not counted
+        from handeye_hal.recording import load_log
+
+        assert load_log(run).rows == 24  # of 25: the cut one is dropped, not misread
+    else:
+        assert status == 1 and "the log does not load" in out, out
+
+
+def test_the_manifest_is_strict_json_and_readable_by_all(places):
+    import stat
+
+    manifest = places["finished-run"] / "manifest.json"
+    text = manifest.read_text()
+    assert "NaN" not in text and "Infinity" not in text
+    json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in the manifest"))
+    assert stat.S_IMODE(manifest.stat().st_mode) == 0o644

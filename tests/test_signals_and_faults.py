@@ -136,6 +136,34 @@ def test_a_full_disk_fails_the_run_with_its_reason_and_a_complete_manifest(tmp_p
     assert manifest["ticks"] == load_log(out).rows  # the log holds exactly those rows
 
 
+def test_a_full_disk_after_the_first_manifest_update_keeps_the_manifest_json(tmp_path):
+    """``--learned`` updates the manifest at the start (learned_from): the update is padded
+    like the first, so the final in-place write still fits and stays JSON."""
+    first = tmp_path / "first"
+    subprocess.run([sys.executable, "-m", "handeye_hal.cli", "run",
+                    str(SCENARIOS / "softarm-sine-network.toml"), "--set", "duration=1.0",
+                    "--out", str(first), "--no-progress"], check=True, capture_output=True,
+                   cwd=REPO)
+    result = _in_a_tiny_file_system(
+        tmp_path, "160k", f"{sys.executable} -m handeye_hal.cli run "
+        f"{SCENARIOS / 'softarm-sine-network.toml'} --set duration=300.0 --out $FS/run "
+        f"--learned {first / 'learned'} --no-progress")
+    assert result.returncode == 2, result.stderr
+    manifest = json.loads((tmp_path / "copy" / "run" / "manifest.json").read_text())
+    assert manifest["status"] == "failed" and "No space left" in manifest["error"]
+
+
+def test_a_disk_full_from_the_start_leaves_no_empty_manifest(tmp_path):
+    result = _in_a_tiny_file_system(
+        tmp_path, "64k", f"mkdir $FS/run && head -c 100000 /dev/zero > $FS/fill 2>/dev/null; "
+        f"{sys.executable} -m handeye_hal.cli run {SCENARIOS / 'quickstart.toml'} "
+        "--out $FS/run --no-progress")
+    assert result.returncode == 2, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "No space left on device" in lines[0], result.stderr
+    assert not (tmp_path / "copy" / "run" / "manifest.json").exists()
+
+
 def test_a_read_only_file_system_is_one_clear_line(tmp_path):
     result = _in_a_tiny_file_system(
         tmp_path, "64k", f"{sys.executable} -m handeye_hal.cli run "

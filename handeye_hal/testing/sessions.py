@@ -6,7 +6,8 @@ without a scenario file.
 >>> from handeye_hal.types import Reference
 >>> plant = FakeArmPlant(joints=2)
 >>> session = session_on(plant, ProportionalJointController,
-...                      lambda t: Reference(t=t, q=np.array([0.2, -0.1])))
+...                      lambda t: Reference(t=t, q=np.array([0.2, -0.1]), dq=np.zeros(2)),
+...                      fields=("q", "dq"))
 >>> for _ in range(100):
 ...     record = session.step()
 >>> np.round(record.observation.joints.q, 3).tolist()

@@ -57,12 +57,19 @@ def load_samples(path: Path, learner: int = 0) -> tuple[FloatArray, FloatArray]:
     if missing:
         raise ConfigError(f"{where} has no {missing} (it has {sorted(arrays)})")
     x, y = (np.asarray(arrays[k], dtype=float) for k in keys)
+    if x.ndim == 0 or y.ndim == 0 or len(x) < 2 or x.size == 0 or y.size == 0:
+        raise ConfigError(f"{where}: expected at least two samples, x (n, n_in) and y "
+                          f"(n, n_out), got shapes {x.shape} and {y.shape}")
     x, y = x.reshape(len(x), -1), y.reshape(len(y), -1)
     if len(x) != len(y):
         raise ConfigError(f"{where}: {len(x)} inputs but {len(y)} outputs")
     finite = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(y), axis=1)
     if not finite.all():
         raise ConfigError(f"{where}: {int((~finite).sum())} samples are not finite")
+    largest = float(max(np.abs(x).max(), np.abs(y).max()))
+    if largest > 1e9:
+        raise ConfigError(f"{where}: a value of {largest:.3g}; the networks train on scaled "
+                          "samples (at most 1e9 in magnitude): scale x and y first")
     return x, y
 
 

@@ -10,6 +10,9 @@ hold NaN is refused by :func:`expect`, naming the array.
 from __future__ import annotations
 
 import json
+import math
+import os
+import stat
 import zipfile
 import zlib
 from collections.abc import Mapping
@@ -60,15 +63,23 @@ def read_npz(path: Path, where: str) -> dict[str, FloatArray]:
     ``.npz``, expands to more than :data:`MAX_BYTES`, or holds anything but numbers.
     """
     try:
+        if not stat.S_ISREG(os.stat(path).st_mode):  # a FIFO would block, /dev/zero not end
+            raise ConfigError(f"{where} is not a regular file (a device, FIFO or "
+                              "directory); give the .npz file itself")
         with zipfile.ZipFile(path) as archive:
             expanded = sum(m.file_size for m in archive.infolist())
-        if expanded > MAX_BYTES:
-            raise ConfigError(f"{where} expands to {expanded / 1e6:.0f} MB, more than the "
-                              f"{MAX_BYTES / 1e6:.0f} MB an archive may have")
+            if expanded > MAX_BYTES:
+                raise ConfigError(f"{where} expands to {expanded / 1e6:.0f} MB, more than "
+                                  f"the {MAX_BYTES / 1e6:.0f} MB an archive may have")
+            for member in archive.infolist():  # what each array's own header claims
+                with archive.open(member) as handle:
+                    _check_header(handle, member.filename, where)
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}
     except ConfigError:
         raise
+    except MemoryError as exc:
+        raise ConfigError(f"{where} holds arrays too large to load") from exc
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError, zlib.error,
             NotImplementedError, RuntimeError) as exc:  # the last two: unknown or encrypted
         raise ConfigError(f"{where} is not a readable .npz archive: "
@@ -77,6 +88,21 @@ def read_npz(path: Path, where: str) -> dict[str, FloatArray]:
         if array.dtype.kind not in "fiu":
             raise ConfigError(f"{where}: array {key!r} holds {array.dtype}, expected numbers")
     return {k: a.astype(float) for k, a in arrays.items()}
+
+
+def _check_header(handle: Any, name: str, where: str) -> None:
+    """Refuse an array whose ``.npy`` header claims more than :data:`MAX_BYTES` (numpy
+    would allocate what the header says before reading a byte of it)."""
+    version = np.lib.format.read_magic(handle)
+    if version == (1, 0):
+        shape, _, dtype = np.lib.format.read_array_header_1_0(handle)
+    else:
+        shape, _, dtype = np.lib.format.read_array_header_2_0(handle)
+    claimed = math.prod(shape) * dtype.itemsize
+    if claimed > MAX_BYTES:
+        raise ConfigError(f"{where}: the array {name.removesuffix('.npy')!r} claims shape "
+                          f"{shape} ({claimed / 1e6:.0f} MB), more than the "
+                          f"{MAX_BYTES / 1e6:.0f} MB an archive may have")
 
 
 def expect(arrays: Mapping[str, FloatArray], key: str, shape: tuple[int | None, ...],
