@@ -57,7 +57,12 @@ def parse_events(raw: Any, duration: float, plant: type[Plant] | None) -> tuple[
             if quantity is not None and factor is not None and unit != quantity.unit:
                 raise ConfigError(f"the suffix gives {unit}, but {name!r} is in "
                                   f"{quantity.unit}", path=where)
-            if isinstance(value, bool):
+            if isinstance(value, bool):  # a flag (unit 1, 0 to 1) may be switched by one
+                if quantity is None or quantity.unit != "1" or \
+                        (quantity.low, quantity.high) != (0.0, 1.0):
+                    unit_of = f" in {quantity.unit}" if quantity is not None else ""
+                    raise ConfigError(f"expected a number{unit_of}, got boolean "
+                                      f"{str(value).lower()}", path=where)
                 value = float(value)
             if not isinstance(value, (int, float)):
                 raise ConfigError(f"expected a number, got {value!r}", path=where)
