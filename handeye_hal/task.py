@@ -35,9 +35,10 @@ from handeye_hal.types import Command, Observation, Reference, RigDescription
 __all__ = ["STANDARD_SIGNALS", "Task"]
 
 STANDARD_SIGNALS = frozenset({"t", "q", "dq", "q_ref", "u", "p", "p_cmd", "frame.sequence",
-                              "frame.t", "events", "truth.", "features."})
+                              "frame.t", "events", "truth.", "features.", "ref."})
 """What every task may read from a log without declaring it: the runner's own signals,
-the plant's ground truth and the perception stage's features."""
+the plant's ground truth, the perception stage's features and the task's own reference
+fields."""
 
 
 class Task(ABC):

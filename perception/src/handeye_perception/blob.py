@@ -88,7 +88,7 @@ class BlobPerceiver(Perceiver):
         return (Signal("visible", "1", "1 when the object was found, else 0"),
                 Signal("centre", "px", "object centre from the image centre, x right, y "
                        "down (NaN: not visible)", (2,), ("x", "y")),
-                Signal("area", "px", "object area (0: not visible)"),
+                Signal("area", "px^2", "object area (0: not visible)"),
                 Signal("complete", "1", "1 when the blob does not touch the searched border"),
                 Signal("pixels_examined", "1", "pixels the search looked at in this frame"),
                 Signal("window_sigma", "px", "spread of the Gaussian search table (NaN: "

@@ -72,12 +72,20 @@ def positioning_metrics(log: RunLog, *, steps: int, last: int, rotate_after: int
         out[f"error_step{k + 1}_m"] = _tail_mean(distance[:, k], last)
         out[f"error_step{k + 1}_lateral_m"] = _tail_mean(lateral[:, k], last)
     out["goals_done"] = float(len(distance))
-    goal_image = log["task.goal_image"][-1]
+    goal_image = _goal_image(log)[-1]
     out.update(goal_x_px=float(goal_image[0]), goal_y_px=float(goal_image[1]),
-               goal_area_px=float(goal_image[2]))
+               goal_area_px=float(goal_image[2]))  # (the area in px^2; the name stays)
     if rotate_after:
         out[f"goals_to_recover_{label}"] = recovery(lateral[:, 0], rotate_after)
     return out
+
+
+def _goal_image(log: RunLog) -> FloatArray:
+    """ξd (N, 3) of every tick: the reference fields ``goal_position`` [px] and
+    ``goal_area`` [px^2] (runs recorded before the typed references: ``task.goal_image``)."""
+    if "ref.goal_position" in log:
+        return np.c_[log["ref.goal_position"], log["ref.goal_area"]]
+    return log["task.goal_image"]
 
 
 def positioning_plots(log: RunLog, directory: Path, *, steps: int, perceiver: str
@@ -99,7 +107,7 @@ def positioning_plots(log: RunLog, directory: Path, *, steps: int, perceiver: st
     if centre in log:
         goal = log["task.goal"]
         last_goal = goal == goal[log["task.goal_done"] > 0][-1]
-        seen, wanted = log[centre][last_goal], log["task.goal_image"][last_goal][-1]
+        seen, wanted = log[centre][last_goal], _goal_image(log)[last_goal][-1]
         written.append(xy_plot(directory / "camera_view.png",
                                [("object in the image", seen[:, 0], seen[:, 1]),
                                 ("goal ξd", wanted[:1], wanted[1:2])],

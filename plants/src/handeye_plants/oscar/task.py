@@ -227,13 +227,11 @@ class PositioningTask(Task):
                 Signal("step", "1", "moves judged for this goal so far"),
                 Signal("error", "m", "hand minus grasp position when a move ended (NaN at "
                        "other ticks)", (3,), ("x", "y", "z")),
-                Signal("goal_done", "1", "1 at the tick the task left the goal"),
-                Signal("goal_image", "px", "ξd: the object's centre and area seen from the "
-                       "grasp position", (3,), ("x", "y", "area")))
+                Signal("goal_done", "1", "1 at the tick the task left the goal"))
 
     def diagnostics(self) -> dict[str, Any]:
         return {"goal": float(self._goal), "step": float(self._step), "error": self._error,
-                "goal_done": float(self._goal_done), "goal_image": self.goal}
+                "goal_done": float(self._goal_done)}
 
     def metrics(self, log: RunLog) -> dict[str, float]:
         return positioning_metrics(log, steps=self.steps, last=self.last,
