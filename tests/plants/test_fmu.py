@@ -93,6 +93,56 @@ def test_bad_parameters_are_rejected_at_initialisation(fmu):
         simulate_fmu(str(fmu), stop_time=0.1, step_size=STEP, start_values={"payload": 5.0})
 
 
+def test_a_bad_parameter_says_why_without_a_logger(fmu):
+    """An importer that attaches no logger (fmpy's default without debug logging) still
+    sees the reason, on standard error."""
+    import subprocess
+    import sys
+
+    code = ("from fmpy import simulate_fmu\n"
+            f"simulate_fmu({str(fmu)!r}, stop_time=0.1, step_size=0.02, "
+            "start_values={'payload': 5.0})\n")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            check=False, timeout=300)
+    assert result.returncode != 0
+    assert "rejected parameters" in result.stderr and "payload" in result.stderr, \
+        result.stderr[-2000:]
+
+
+def test_pythonfmu_deploy_installs_the_declared_requirements(fmu):
+    """docs/fmu.md's command: the FMU ships resources/requirements.txt (handeye-plants),
+    which this environment already satisfies, so pip installs nothing and succeeds."""
+    import subprocess
+    import sys
+
+    with zipfile.ZipFile(fmu) as archive:
+        assert archive.read("resources/requirements.txt").decode().startswith(
+            "handeye-plants[fmu]>=")
+    result = subprocess.run([sys.executable, "-m", "pythonfmu", "deploy", "-f", str(fmu)],
+                            capture_output=True, text=True, check=False, timeout=600)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]
+
+
+def test_the_examples_of_docs_fmu_run(fmu, tmp_path):
+    import subprocess
+    import sys
+
+    from ..conftest import REPO
+
+    text = (REPO / "docs" / "fmu.md").read_text()
+    shell = text[text.index("```sh\n") + 6:]
+    shell = shell[:shell.index("```")].split("#")[0].split()
+    assert shell[:3] == ["handeye", "fmu", "export"]
+    exported = subprocess.run([sys.executable, "-m", "handeye_hal.cli", *shell[1:]],
+                              cwd=tmp_path, capture_output=True, text=True, check=False)
+    assert exported.returncode == 0, exported.stderr
+    code = text[text.index("```python\n") + 10:]
+    code = code[:code.index("```")]
+    result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                            text=True, check=False, timeout=600)
+    assert result.returncode == 0 and "deg" in result.stdout, result.stderr[-2000:]
+
+
 def test_two_instances_run_side_by_side_and_reset(fmu, tmp_path):
     unzipped = extract(str(fmu), str(tmp_path / "unzipped"))
     description = read_model_description(unzipped)

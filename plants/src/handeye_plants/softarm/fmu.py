@@ -157,14 +157,14 @@ class SoftArmSlave(Fmi2Slave):
                 integration_step=float(p["integration_step"]),
                 initial_pressure=min(2.2e5, float(p["supply_pressure"])))
         except HandeyeError as exc:
-            self.log(f"rejected parameters: {exc}", Fmi2Status.error)
+            self._report(f"rejected parameters: {exc}")
             raise
         self.plant.devices.valves.activate()
         self._mark_outputs_stale()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         if self.plant is None:
-            self.log("do_step before initialisation", Fmi2Status.error)
+            self._report("do_step before initialisation")
             return False
         try:
             self.plant.devices.valves.set_pressures(
@@ -173,12 +173,18 @@ class SoftArmSlave(Fmi2Slave):
             for _ in range(steps):
                 self.plant.step(step_size / steps)
         except HandeyeError as exc:
-            self.log(f"t = {current_time:.6g} s: {exc}", Fmi2Status.error)
+            self._report(f"t = {current_time:.6g} s: {exc}")
             self._mark_outputs_stale()
             self._refresh_outputs()  # the outputs show where the failed step stopped
             return False
         self._mark_outputs_stale()
         return True
+
+    def _report(self, message: str) -> None:
+        """An error, to the importer's logger and to standard error: an importer that
+        attached no logger (or filters it) still shows why a call failed."""
+        self.log(message, Fmi2Status.error)
+        print(f"{self.instance_name}: {message}", file=sys.stderr, flush=True)
 
     def terminate(self) -> None:
         if self.plant is not None:
@@ -257,11 +263,24 @@ def export_fmu(joints: int = 1, output: str | Path = "SoftArm.fmu") -> Path:
             class {model}(SoftArmSlave):
                 joints = {joints}
         '''))
-        built = FmuBuilder.build_FMU(script, dest=work)
+        # resources/requirements.txt: what `pythonfmu deploy` installs into the importer's
+        # environment (the slave imports handeye_plants from there)
+        requirements = Path(work) / "requirements.txt"
+        requirements.write_text(f"handeye-plants[fmu]>={_version()}\n")
+        built = FmuBuilder.build_FMU(script, dest=work, project_files={requirements})
         _complete_model_description(Path(built), _variable_units(joints))
         output.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(built, output)
     return output
+
+
+def _version() -> str:
+    import importlib.metadata
+
+    try:
+        return importlib.metadata.version("handeye-plants")
+    except importlib.metadata.PackageNotFoundError:
+        return "0"
 
 
 def _variable_units(joints: int) -> dict[str, str]:
