@@ -164,6 +164,69 @@ def test_the_eds_is_canopens_own_export_and_reads_back():
     assert "[MandatoryObjects]" in text and "3=0x1018" in text
 
 
+def test_eds_utils_validates_the_exported_eds_and_it_is_the_same_every_time(tmp_path):
+    """eds-utils' own validator, as a CANopen engineer runs it, on `handeye valve eds`."""
+    import shutil
+    import subprocess
+    import sys
+
+    exported = []
+    for _ in range(2):
+        result = subprocess.run([sys.executable, "-m", "handeye_hal.cli", "valve", "eds"],
+                                capture_output=True, text=True, check=True)
+        exported.append(result.stdout)
+    assert exported[0] == exported[1]  # no dates or times of the moment in it
+    assert exported[0].endswith("\n") and not exported[0].endswith("\n\n")
+    path = tmp_path / "unit.eds"
+    path.write_text(exported[0])
+    validator = shutil.which("eds-validate")
+    assert validator is not None, "eds-utils is in the drivers' test extra"
+    checked = subprocess.run([validator, str(path)], capture_output=True, text=True,
+                             check=False, timeout=120)
+    report = checked.stdout + checked.stderr
+    assert checked.returncode == 0 and not report.strip(), report[-3000:]
+    assert "EDSVersion=4.0" in exported[0] and "PDOMapping=0x" not in exported[0]
+
+
+def test_an_independent_master_identifies_the_unit_by_name(unit):
+    """canopen's RemoteNode reads 0x1008-0x100A; the name takes a segmented upload."""
+    _units, channel = unit
+    network = canopen.Network()
+    network.connect(interface="virtual", channel=channel)
+    try:
+        node = network.add_node(1, od.load_od(1))
+        name = node.sdo[0x1008].raw
+        assert name == od.DEVICE_NAME and len(name.encode()) > 4  # > 4 bytes: segmented
+        assert node.sdo[0x1009].raw == od.HARDWARE_VERSION
+        assert node.sdo[0x100A].raw.startswith("handeye-drivers ")
+        with pytest.raises(canopen.SdoAbortedError):
+            node.sdo[0x1008].raw = "renamed"  # const
+    finally:
+        network.disconnect()
+
+
+def test_the_master_example_of_docs_can_protocol_runs(unit, tmp_path, capsys, monkeypatch):
+    """docs/can-protocol.md's master example as written, its bus moved to this test's
+    virtual channel and its EDS exported beside it."""
+    from ..conftest import REPO
+
+    _units, channel = unit
+    text = (REPO / "docs" / "can-protocol.md").read_text()
+    block = text[text.index("<!-- master-example -->"):]
+    code = block[block.index("```python\n") + 10:]
+    code = code[:code.index("```")]
+    assert 'interface="socketcan", channel="vcan0"' in code
+    code = code.replace('interface="socketcan", channel="vcan0"',
+                        f'interface="virtual", channel="{channel}"')
+    (tmp_path / "servo-valve.eds").write_text(od.eds_text())
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "can-protocol.md", "exec"), {})  # the documentation's own code
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == od.DEVICE_NAME
+    actual, _position, state = out[1].split()
+    assert int(actual) > 0 and state == "ACTIVE"
+
+
 def test_bus_options_pass_through_and_the_trace_takes_any_format(unit, tmp_path):
     _units, channel = unit
     valve = CanValveDriver(interface="virtual", channel=channel, joint_names=("j2",),

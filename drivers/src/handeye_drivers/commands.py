@@ -6,6 +6,7 @@ import argparse
 import inspect
 import logging
 import signal
+import sys
 import threading
 from typing import Any
 
@@ -50,7 +51,7 @@ def register_valve(subparsers: Any) -> None:
 def _eds(args: argparse.Namespace) -> int:
     from handeye_drivers.can.objects import eds_text
 
-    print(eds_text())
+    sys.stdout.write(eds_text())  # as written: one line end at the end (CiA 306 readers)
     return 0
 
 

@@ -34,6 +34,22 @@ MASTER_NODE_ID = 0x7F  # the host's heartbeat comes from 0x700 + 0x7F
 VENDOR_ID = 0  # no CiA vendor ID: a virtual device
 PRODUCT, REVISION = 0x0408_0001, 0x0001_0000
 
+VISIBLE_STRING = 9
+DEVICE_NAME = "handeye-hal virtual servo-valve unit (CiA 408)"
+"""0x1008: long enough that a master reads it by a segmented SDO upload."""
+HARDWARE_VERSION = "virtual (no hardware)"
+
+
+def software_version() -> str:
+    """0x100A: the handeye-drivers release serving the node."""
+    import importlib.metadata
+
+    try:
+        return f"handeye-drivers {importlib.metadata.version('handeye-drivers')}"
+    except importlib.metadata.PackageNotFoundError:
+        return "handeye-drivers (not installed)"
+
+
 # Function codes (CiA 301 predefined connection set)
 NMT, SYNC, EMCY_BASE, TPDO1_BASE, RPDO1_BASE, TPDO2_BASE = 0x000, 0x080, 0x080, 0x180, 0x200, 0x280
 SDO_TX_BASE, SDO_RX_BASE, HEARTBEAT_BASE = 0x580, 0x600, 0x700
@@ -88,23 +104,29 @@ class ObjectEntry:
     index: int
     subindex: int
     name: str
-    data_type: int  # CiA 301 data type: 2 INTEGER8, 3 INTEGER16, 4 INTEGER32, 5-7 UNSIGNED8-32
+    data_type: int  # CiA 301 data type: 2 INTEGER8, 3 INTEGER16, 4 INTEGER32, 5-7 UNSIGNED8-32,
+    # 9 VISIBLE_STRING
     access: str  # "ro", "rw", "const"
-    default: int | str  # an int, or "$NODEID+0x..." for node-relative COB-IDs
+    default: int | str  # an int, "$NODEID+0x..." for node-relative COB-IDs, or the text of
+    # a VISIBLE_STRING
     pdo_mappable: bool = False
     low: int | None = None
     high: int | None = None
 
     @property
     def size(self) -> int:
+        if self.data_type == VISIBLE_STRING:
+            return len(str(self.default).encode("ascii"))
         return {2: 1, 3: 2, 4: 4, 5: 1, 6: 2, 7: 4}[self.data_type]
 
     @property
     def signed(self) -> bool:
         return self.data_type in (2, 3, 4)
 
-    def value_for(self, node_id: int) -> int:
+    def value_for(self, node_id: int) -> Any:
         """The default of this entry on node ``node_id``."""
+        if self.data_type == VISIBLE_STRING:
+            return self.default
         if isinstance(self.default, str):  # "$NODEID+0x..."
             return node_id + int(self.default.split("+")[1], 16)
         return self.default
@@ -142,6 +164,11 @@ def _mapping(index: int, what: str, mapped: list[tuple[str, int]]) -> ObjectGrou
 SCALARS: list[ObjectEntry] = [
     ObjectEntry(0x1000, 0, "Device type", 7, "ro", DEVICE_TYPE),
     ObjectEntry(0x1001, 0, "Error register", 5, "ro", 0),
+    ObjectEntry(0x1008, 0, "Manufacturer device name", VISIBLE_STRING, "const", DEVICE_NAME),
+    ObjectEntry(0x1009, 0, "Manufacturer hardware version", VISIBLE_STRING, "const",
+                HARDWARE_VERSION),
+    ObjectEntry(0x100A, 0, "Manufacturer software version", VISIBLE_STRING, "const",
+                software_version()),
     ObjectEntry(0x1017, 0, "Producer heartbeat time", 6, "rw", 100),
     ObjectEntry(0x2000, 0, "Watchdog SYNC periods", 6, "rw", 10, low=1, high=10000),
     ObjectEntry(0x2001, 0, "Safe state", 5, "rw", 0, low=0, high=1),  # 0 hold, 1 vent
@@ -188,6 +215,9 @@ def _variable(entry: ObjectEntry, node_id: int | None) -> Any:
     var.data_type = entry.data_type
     var.access_type = entry.access
     var.pdo_mappable = entry.pdo_mappable
+    if entry.data_type == VISIBLE_STRING:
+        var.default = entry.default  # type: ignore[assignment]  # canopen hints ints only
+        return var
     if isinstance(entry.default, str):
         # canopen's EDS writer takes a raw default as it is: "$NODEID+0x200"
         var.default_raw = entry.default  # type: ignore[attr-defined]
@@ -228,13 +258,51 @@ def build_od(node_id: int | None = None) -> Any:
     return dictionary
 
 
+EDS_DATE = "12-19-2026"
+"""Creation and modification date of the EDS (MM-DD-YYYY, CiA 306): fixed, so the same
+object dictionary always gives the same file; change it with the dictionary."""
+
+_FILE_INFO = {
+    "FileName": "handeye-servo-valve.eds", "FileVersion": "1", "FileRevision": "1",
+    "EDSVersion": "4.0", "Description": "Virtual servo-valve unit of handeye-hal, CiA 408 "
+    "style: pressure set-points 0x6380, actual values 0x6381, CiA 406 position 0x6004",
+    "CreationTime": "12:00AM", "CreationDate": EDS_DATE, "CreatedBy": "handeye-drivers",
+    "ModificationTime": "12:00AM", "ModificationDate": EDS_DATE,
+    "ModifiedBy": "handeye-drivers"}
+_DEVICE_INFO = {"OrderCode": "handeye-servo-valve", "SimpleBootUpMaster": "0",
+                "Granularity": "8", "DynamicChannelsSupported": "0", "GroupMessaging": "0",
+                "LSS_Supported": "0"}
+
+
 def eds_text() -> str:
-    """The EDS file describing one node (CiA 306), written by canopen's ``export_od``."""
+    """The EDS file describing one node (CiA 306).
+
+    canopen's ``export_od`` writes the objects; the file information and device keys
+    CiA 306 asks for that it leaves out (file name, version, description, authors, order
+    code, granularity, ...) are added, ``PDOMapping`` is written as 0/1, the dates are
+    fixed (:data:`EDS_DATE`) and the file ends in one line end (eds-utils' ``eds-validate``
+    passes on it; tested).
+    """
+    import configparser
+
     from canopen.objectdictionary import export_od
 
     buffer = io.StringIO()
     export_od(build_od(None), buffer, doc_type="eds")
-    return buffer.getvalue()
+    parser = configparser.ConfigParser(interpolation=None, strict=False)
+    parser.optionxform = str  # type: ignore[assignment,method-assign]  # keys keep case
+    parser.read_string(buffer.getvalue())
+    parser["FileInfo"] = {**_FILE_INFO}
+    for key, value in _DEVICE_INFO.items():
+        parser["DeviceInfo"][key] = value
+    for section in parser.sections():
+        mapping = parser[section].get("PDOMapping")
+        if mapping is not None:
+            parser[section]["PDOMapping"] = str(int(mapping, 0))
+    sections = [f"[{name}]\n" + "".join(f"{key}={value}\n" for key, value in
+                                         parser[name].items())
+                for name in parser.sections()]
+    return "\n".join(sections)
 
 
 def load_od(node_id: int) -> Any:
