@@ -29,6 +29,17 @@ def _joint_unit(units: tuple[str, ...], suffix: str = "") -> str:
     return ",".join(u + suffix for u in units)
 
 
+_MODE_SUFFIX = {CommandMode.POSITION: "", CommandMode.VELOCITY: "/s",
+                CommandMode.ACCELERATION: "/s^2"}
+
+
+def _command_unit(units: tuple[str, ...], modes: frozenset[CommandMode]) -> str:
+    """The unit of ``u``: the one of the robot's command mode, or with several modes each
+    of them, in the order of ``u_mode``'s levels (``rad|rad/s``: read u_mode to know)."""
+    ordered = [m for m in CommandMode if m in modes] or [CommandMode.POSITION]
+    return "|".join(_joint_unit(units, _MODE_SUFFIX[m]) for m in ordered)
+
+
 def declared_signals(rig: Rig, events: bool) -> tuple[Signal, ...]:
     """Every signal of the run: the runner's own, features, ref.*, ctrl.*, task.*, truth.*."""
     d = rig.description
@@ -41,7 +52,7 @@ def declared_signals(rig: Rig, events: bool) -> tuple[Signal, ...]:
                 Signal("dq", _joint_unit(units, "/s"), "measured joint velocities", n, names),
                 Signal("q_ref", _joint_unit(units), "wanted joint positions (NaN: none)",
                        n, names),
-                Signal("u", _joint_unit(units) + " or " + _joint_unit(units, "/s"),
+                Signal("u", _command_unit(units, d.command_modes),
                        "joint command values in the mode u_mode (NaN: none sent)", n, names),
                 Signal("u_mode", "1", "mode of the joint command sent", levels=_MODES)]
     if d.n_channels:
