@@ -54,10 +54,12 @@ def test_the_seed_decides_the_episode(env_id):
 
 @pytest.mark.filterwarnings("ignore::UserWarning")  # SB3's advice on unnormalised boxes
 @pytest.mark.parametrize("env_id", sorted(envs.SCENARIOS))
-def test_stable_baselines3_checks_and_trains_on_every_environment(env_id):
+def test_stable_baselines3_checks_and_trains_on_every_environment(env_id, tmp_path,
+                                                                  monkeypatch):
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path))  # SB3's logger makes a folder per learn
     env = gym.make(env_id)
     try:
         sb3_check_env(env.unwrapped, warn=True)
@@ -100,7 +102,8 @@ def test_an_environment_pickles_by_its_arguments():
         env.close()
 
 
-def test_the_examples_of_docs_gymnasium_run():
+def test_the_examples_of_docs_gymnasium_run(tmp_path):
+    import os
     import subprocess
     import sys
 
@@ -111,7 +114,8 @@ def test_the_examples_of_docs_gymnasium_run():
     assert len(blocks) >= 3
     for code in blocks:
         result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                check=False, timeout=600, cwd=REPO)
+                                check=False, timeout=600, cwd=REPO,
+                                env=dict(os.environ, SB3_LOGDIR=str(tmp_path)))
         assert result.returncode == 0, code + result.stderr[-2000:]
 
 
