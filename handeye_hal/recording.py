@@ -25,7 +25,6 @@ import errno
 import importlib.metadata
 import io
 import json
-import logging
 import math
 import os
 import platform
@@ -57,7 +56,6 @@ _PACKAGES = (
 LOG_FORMAT = "handeye-log/2"
 """Version of ``log.columns.json``'s layout."""
 
-_PACKAGE_LOGGERS = ("handeye_hal", "handeye_plants", "handeye_drivers", "handeye_controllers")
 
 
 def package_versions() -> dict[str, str]:
@@ -160,8 +158,6 @@ class RunRecorder:
         self._data: list[FloatArray] = []
         self._log_file: _RowFile | None = None
         self._last_flush = time.monotonic()
-        self._log_handler: logging.Handler | None = None
-        self._saved_levels: dict[str, int] = {}
         self._start_wall = time.perf_counter()
 
         _refuse_foreign(self.directory)
@@ -177,7 +173,6 @@ class RunRecorder:
         except OSError as exc:
             raise ConfigError(f"cannot write to the run directory {str(self.directory)!r}: "
                               f"{exc.strerror}") from exc
-        self._attach_log()
 
     @property
     def wall_time(self) -> float:
@@ -262,26 +257,6 @@ class RunRecorder:
         fields.setdefault("wall_time", time.perf_counter() - self._start_wall)
         fields["finished"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
         self.update_manifest(status=status, **fields)
-        if self._log_handler is not None:
-            for name, level in self._saved_levels.items():
-                logging.getLogger(name).setLevel(level)
-            logging.getLogger().removeHandler(self._log_handler)
-            self._log_handler.close()
-            self._log_handler = None
-
-    def _attach_log(self) -> None:
-        handler = _QuietFileHandler(self.directory / "run.log", encoding="utf-8")
-        handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-        handler.setLevel(logging.INFO)
-        logging.getLogger().addHandler(handler)
-        # The package loggers pass INFO to run.log for the duration of the run only.
-        self._saved_levels = {}
-        for name in _PACKAGE_LOGGERS:
-            logger = logging.getLogger(name)
-            self._saved_levels[name] = logger.level
-            if logger.getEffectiveLevel() > logging.INFO:
-                logger.setLevel(logging.INFO)
-        self._log_handler = handler
 
 
 class _RowFile:
@@ -316,14 +291,6 @@ class _RowFile:
     def close(self) -> None:
         self.sync()
         os.close(self._fd)
-
-
-class _QuietFileHandler(logging.FileHandler):
-    """``run.log``: a record that cannot be written (a full disk) is dropped, not printed
-    with a traceback; the run's own error reaches the manifest and the console."""
-
-    def handleError(self, record: logging.LogRecord) -> None:
-        self.dropped = getattr(self, "dropped", 0) + 1
 
 
 def _fmt(value: float) -> str:

@@ -28,6 +28,7 @@ from handeye_hal.products import score, write_products
 from handeye_hal.recording import RunRecorder
 from handeye_hal.registry import Registry
 from handeye_hal.rig import Rig, build, plant_seed
+from handeye_hal.run_logfile import RunLogFile
 from handeye_hal.scenario import Scenario
 from handeye_hal.session import Session
 from handeye_hal.stopping import Terminated, between_ticks, shielded, stop_signal, terminate_raises
@@ -122,6 +123,7 @@ def run_scenario(
                            flush_interval=scenario.recording.flush_interval)
     if manifest_extra:
         recorder.update_manifest(**manifest_extra)
+    run_log = RunLogFile(directory / "run.log")  # closed in the `finally` below
     log.info("run %r -> %s (realtime=%s)", scenario.name, directory, realtime)
     clock: Clock = RealTimeClock(scenario.period) if realtime else SimulatedClock(scenario.period)
     status, error, stopped_by = "failed", None, None
@@ -131,6 +133,7 @@ def run_scenario(
     with terminate_raises():
         try:
             rig = build(scenario, registry=registry, run_directory=directory)
+            run_log.attach(_plugin_packages(rig))
             if learned is not None:
                 load_learned(rig.controller, Path(learned))
                 # config.toml alone no longer reproduces the run: say where it started from
@@ -181,8 +184,16 @@ def run_scenario(
                                tick_time=_tick_time(session.tick_times if session else []),
                                **({"stop_signal": signal.Signals(stopped_by).name}
                                   if stopped_by is not None else {}))
+                run_log.close()
     return RunResult(directory, status, metrics, ticks, ticks * scenario.period,
                      recorder.wall_time, clock.overruns, stopped_by)
+
+
+def _plugin_packages(rig: Rig) -> set[str]:
+    """The top-level packages of the rig's plug-ins (their loggers go to run.log)."""
+    parts = [rig.plant, rig.controller, rig.task, *rig.drivers,
+             *rig.perception.perceivers.values()]
+    return {type(part).__module__.split(".")[0] for part in parts if part is not None}
 
 
 def _signal_of(exc: BaseException) -> int:

@@ -124,3 +124,48 @@ def test_realtime_run_is_paced_and_counts_overruns(tmp_path):
     time.sleep(0.005)
     clock.wait()
     assert clock.overruns == 1
+
+
+def _chatty_task():
+    """A task of a third party's package that logs (its logger: tests.core.test_runner)."""
+    import logging as logging_
+
+    from handeye_hal.tasks.trajectory import JointTrajectoryTask
+
+    class ChattyTask(JointTrajectoryTask):
+        def direct(self, t):
+            if t == 0.0:
+                logging_.getLogger(__name__).info("the third party speaks")
+            super().direct(t)
+
+    ChattyTask.__module__, ChattyTask.__qualname__ = __name__, "ChattyTask"
+    return ChattyTask
+
+
+ChattyTask = _chatty_task()
+
+
+def test_run_log_takes_the_plugins_loggers_and_leaves_the_root_logger_alone(tmp_path):
+    import logging as logging_
+
+    from handeye_hal.scenario import parse_scenario
+
+    root_handlers = list(logging_.getLogger().handlers)
+    scenario = parse_scenario({
+        "name": "t", "duration": 0.1, "period": 0.02, "plant": {"name": "fake-arm"},
+        "controller": {"name": "joint-p"}, "task": {"name": f"{__name__}:ChattyTask"}})
+    seen = []
+
+    class Spy(logging_.Handler):
+        def emit(self, record):
+            seen.append(list(logging_.getLogger().handlers))
+
+    spy = Spy()
+    logging_.getLogger(__name__).addHandler(spy)
+    try:
+        run_scenario(scenario, tmp_path / "run", progress=False)
+    finally:
+        logging_.getLogger(__name__).removeHandler(spy)
+    assert seen and seen[0] == root_handlers  # nothing added to the root logger mid-run
+    assert logging_.getLogger().handlers == root_handlers
+    assert "the third party speaks" in (tmp_path / "run" / "run.log").read_text()
