@@ -62,7 +62,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_mcap(args: argparse.Namespace) -> int:
-    from handeye_hal.export import export_mcap
+    from handeye_hal.mcap_export import export_mcap
 
     path = export_mcap(args.run, args.out)
     print(f"wrote {path}")

@@ -48,7 +48,7 @@ def write_metrics(directory: Path, metrics: Mapping[str, float]) -> None:
 def write_products(task: Task, run_log: RunLog, directory: Path, title: str,
                    metrics: Mapping[str, float], *, plots: bool = True,
                    quiet: bool = False) -> None:
-    """Write ``metrics.json``, the task's data files (``data/``, :meth:`Task.export`) and,
+    """Write ``metrics.json``, the task's data files (``data/``, :meth:`Task.write_data`) and,
     with ``plots``, the standard and the task's plots (``plots/``) into ``directory``.
 
     Never raises: a part that cannot be written is logged (as already reported with
@@ -63,9 +63,9 @@ def write_products(task: Task, run_log: RunLog, directory: Path, title: str,
         log.error("metrics.json could not be written: %s", exc, extra=extra)
     if run_log.rows:
         try:
-            task.export(task_view(task, run_log), directory / "data")
+            task.write_data(task_view(task, run_log), directory / "data")
         except Exception as exc:
-            log.warning("the task's data could not be exported: %s", exc, extra=extra)
+            log.warning("the task's data files could not be written: %s", exc, extra=extra)
     if plots and run_log.rows > 1:
         try:
             plot_standard(run_log, directory / "plots", title)

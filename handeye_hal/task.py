@@ -131,7 +131,7 @@ class Task(ABC):
         """Write task-specific PNG plots into ``directory``; return their paths."""
         return []
 
-    def export(self, log: RunLog, directory: Path) -> list[Path]:
+    def write_data(self, log: RunLog, directory: Path) -> list[Path]:
         """Write the run's data products for later runs into ``directory`` (``data/`` of
         the run directory) in open formats, from ``log`` alone (so ``handeye metrics``
         can write them again); return their paths. The default: none."""

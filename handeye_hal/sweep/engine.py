@@ -1,7 +1,7 @@
 """Run a sweep's points on Dask: an embedded local cluster, or any existing one.
 
 Every point runs :func:`run_point` on a worker, which runs it in a single-threaded
-process of its own (:mod:`handeye_hal.sweep.runner`), and becomes an ordinary run
+process of its own (:mod:`handeye_hal.sweep.run_process`), and becomes an ordinary run
 directory under ``<out>/runs/``. A point that already has a completed run with the same
 configuration hash is skipped, so a sweep can be resumed, and run again without doing any
 work. A point that fails is recorded with its error and the sweep goes on; a point whose
@@ -129,10 +129,10 @@ def run_point(scenario: str, overrides: Sequence[str], seed: int, directory: str
               config_hash: str, sweep: str = "") -> dict[str, Any]:
     """Run one point (a Dask task); return its row: status, metrics, wall time, error.
 
-    The point runs in this worker thread's run process (:mod:`handeye_hal.sweep.runner`),
+    The point runs in this worker thread's run process (:mod:`handeye_hal.sweep.run_process`),
     away from the worker's own threads.
     """
-    from handeye_hal.sweep.runner import PointRunner
+    from handeye_hal.sweep.run_process import PointRunner
 
     if not hasattr(_runners, "runner"):
         _runners.runner = PointRunner()
@@ -255,7 +255,7 @@ def _run_pending(spec: SweepSpec, points: list[Point], pending: list[int],
                 on_result(points[i], rows[i])
             bar.update(1)
     except (KeyboardInterrupt, Terminated):  # no new point starts, running ones stop, say so
-        from handeye_hal.sweep.runner import stop_points
+        from handeye_hal.sweep.run_process import stop_points
 
         with contextlib.suppress(Exception):  # a worker that is gone has nothing running
             client.run(stop_points, sweep_id)

@@ -20,7 +20,7 @@ from mcap.stream_reader import StreamReader
 from PIL import Image
 
 from handeye_hal.errors import ConfigError
-from handeye_hal.export import export_mcap
+from handeye_hal.mcap_export import export_mcap
 from handeye_hal.recording import load_log
 from handeye_hal.runner import run_scenario
 from handeye_hal.scenario import load_scenario

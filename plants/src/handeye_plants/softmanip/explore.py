@@ -228,7 +228,7 @@ class ExploreTask(Task):
                 "bend_max_deg": float(np.max(bend)) if n else math.nan,
                 "workspace_cm2": 1e4 * hull_area(s["view_centre"])}
 
-    def export(self, log: RunLog, directory: Path) -> list[Path]:
+    def write_data(self, log: RunLog, directory: Path) -> list[Path]:
         s = self._samples(log)
         directory.mkdir(parents=True, exist_ok=True)
         data, meta = directory / "explore.npz", directory / "explore.json"

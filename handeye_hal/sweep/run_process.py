@@ -1,4 +1,4 @@
-"""Each sweep worker's run process: ``python -m handeye_hal.sweep.runner``.
+"""Each sweep worker's run process: ``python -m handeye_hal.sweep.run_process``.
 
 A Dask worker process has threads of its own (its event loop, heartbeats, the nanny's
 pipe), and every one of them takes the interpreter lock when it wakes. A scenario run
@@ -64,7 +64,7 @@ class PointRunner:
         process = self._process
         if process is None or process.poll() is not None:
             process = self._process = subprocess.Popen(
-                [sys.executable, "-m", "handeye_hal.sweep.runner"],
+                [sys.executable, "-m", "handeye_hal.sweep.run_process"],
                 stdin=subprocess.PIPE, stdout=subprocess.PIPE)
         assert process.stdin is not None and process.stdout is not None
         try:

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from handeye_hal.sweep.runner import PointRunner, stop_points
+from handeye_hal.sweep.run_process import PointRunner, stop_points
 
 from ..conftest import SCENARIOS
 
@@ -68,7 +68,7 @@ def test_a_run_process_that_dies_mid_run_fails_its_point_and_the_next_point_runs
 def test_the_run_process_exits_at_once_when_its_worker_dies(tmp_path):
     # a stand-in for a Dask worker: it starts a long point and is killed in the middle
     code = ("import sys, threading\n"
-            "from handeye_hal.sweep.runner import PointRunner\n"
+            "from handeye_hal.sweep.run_process import PointRunner\n"
             "r = PointRunner()\n"
             f"threading.Thread(target=r.run, args=({request(tmp_path, 'p', 3600.0)!r},),"
             " daemon=True).start()\n"
