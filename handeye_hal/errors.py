@@ -12,8 +12,13 @@ run.period: must be > 0, got -1
 
 from __future__ import annotations
 
+from typing import TypeVar
+
+T = TypeVar("T")
+
 __all__ = [
     "ConfigError",
+    "UsageError",
     "DeviceError",
     "DeviceInitializationError",
     "DeviceOperationError",
@@ -21,6 +26,7 @@ __all__ = [
     "DeviceTimeoutError",
     "DuplicatePluginError",
     "HandeyeError",
+    "present",
     "MissingDependencyError",
     "PluginLoadError",
     "PluginNotFoundError",
@@ -134,3 +140,19 @@ class SimulationDivergedError(HandeyeError, ArithmeticError):
 
     The run stops at once; everything recorded up to that point is kept.
     """
+
+
+class UsageError(HandeyeError, RuntimeError):
+    """An object was used out of its order (``step`` before ``reset``, a state asked for
+    before it exists): a bug in the calling code, named in one line."""
+
+
+def present(value: T | None, what: str) -> T:
+    """``value``, or :class:`UsageError` naming ``what`` is missing and why.
+
+    The runtime check of state that exists only after a call (a controller's learners
+    after ``reset``); unlike ``assert`` it stays under ``python -O``.
+    """
+    if value is None:
+        raise UsageError(what)
+    return value

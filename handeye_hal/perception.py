@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from handeye_hal.arrays import FloatArray, frozen_array
+from handeye_hal.errors import UsageError
 from handeye_hal.signals import Signal, check_values, qualified
 from handeye_hal.types import Attention, CameraIntrinsics, Frame
 
@@ -90,7 +91,8 @@ class Perception:
         self._cache.clear()
         streams = rng.spawn(len(self.perceivers)) if self.perceivers else []
         for perceiver, stream in zip(self.perceivers.values(), streams, strict=True):
-            assert camera is not None
+            if camera is None:
+                raise UsageError("perceivers need a camera, and the rig has none")
             perceiver.reset(camera, stream)
 
     def signals(self) -> dict[str, tuple[Signal, ...]]:

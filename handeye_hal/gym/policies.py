@@ -10,6 +10,7 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
+from handeye_hal.errors import UsageError
 from handeye_hal.gym.convert import ActionLayout
 
 __all__ = ["HoldPolicy", "JointPIDPolicy", "RandomPolicy"]
@@ -66,7 +67,8 @@ class JointPIDPolicy:
         wanted_velocity = np.asarray(observation.get("reference/dq", np.zeros_like(q)))
         if self._integral is None:
             self._integral, self._velocity = np.zeros_like(q), np.zeros_like(q)
-        assert self._velocity is not None
+        if self._velocity is None:
+            raise UsageError("JointPIDPolicy: no velocity yet: call reset() before step()")
         if self._previous is not None:
             alpha = self.period / (self.filter + self.period)
             self._velocity += alpha * ((q - self._previous) / self.period - self._velocity)

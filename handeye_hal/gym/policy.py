@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError
+from handeye_hal.errors import ConfigError, UsageError
 from handeye_hal.gym.convert import ActionLayout, ObservationLayout
 from handeye_hal.references import JOINT_SLOTS
 from handeye_hal.signals import Signal
@@ -85,7 +85,8 @@ class PolicyController(Controller):
         self._layout = None
 
     def step(self, observation: Observation, reference: Reference) -> Command:
-        assert self._policy is not None
+        if self._policy is None:
+            raise UsageError("PolicyController: no policy yet: call reset() before step()")
         if self._layout is None:  # the reference fields are known with the first one
             self._layout = ObservationLayout.of(self.rig, _given_fields(reference),
                                                 frames=False)

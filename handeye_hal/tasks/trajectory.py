@@ -100,7 +100,8 @@ class JointTrajectoryTask(Task):
                 f"joint index {self.joint} does not exist; the rig has {rig.n_joints} joints "
                 f"({', '.join(rig.joint_names) or 'none'})", path="joint")
         limits = rig.joint_limits
-        assert limits is not None  # a rig with joints has limits
+        if limits is None:
+            raise ConfigError("the rig describes no joint limits")
         samples = np.array([self.profile(t)[0] for t in np.linspace(0, self.period, 721)])
         low, high = float(samples.min()), float(samples.max())
         if low < limits.lower[self.joint] or high > limits.upper[self.joint]:

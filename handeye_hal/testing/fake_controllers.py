@@ -8,7 +8,7 @@ from typing import Annotated
 import numpy as np
 
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError
+from handeye_hal.errors import ConfigError, UsageError
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
@@ -53,9 +53,12 @@ class ProportionalJointController(Controller):
         self._error = 0.0
 
     def step(self, observation: Observation, reference: Reference) -> Command:
-        assert observation.joints is not None  # guaranteed by `requires`
+        if observation.joints is None:
+            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
+                             "controller requires")
         limits = self.rig.joint_limits
-        assert limits is not None
+        if limits is None:
+            raise ConfigError("the rig describes no joint limits")
         q = observation.joints.q
         q_ref = q if reference.q is None else np.clip(reference.q, limits.lower, limits.upper)
         self._error = float(np.max(np.abs(q_ref - q)))

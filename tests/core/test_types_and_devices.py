@@ -68,3 +68,24 @@ def test_unclosed_device_warns():
     with pytest.warns(ResourceWarning, match="not closed"):
         robot.__del__()
     plant.close()
+
+
+def test_a_controller_stepped_before_reset_says_so_also_under_python_O():
+    """Runtime checks are errors, not asserts (which python -O drops)."""
+    import subprocess
+    import sys
+
+    code = ("from handeye_hal.gym.policy import PolicyController\n"
+            "from handeye_hal.testing import FakeArmPlant\n"
+            "from handeye_hal.types import Observation, Reference\n"
+            "from handeye_hal.errors import UsageError\n"
+            "plant = FakeArmPlant(joints=1, valves=True)\n"
+            "controller = PolicyController(plant.devices.describe(0.02),"
+            " policy='handeye_hal.gym.policies:HoldPolicy')\n"
+            "try:\n"
+            "    controller.step(Observation(t=0.0), Reference(t=0.0))\n"
+            "except UsageError as exc:\n"
+            "    print(exc)\n")
+    result = subprocess.run([sys.executable, "-O", "-c", code], capture_output=True,
+                            text=True, check=True)
+    assert "call reset() before step()" in result.stdout, result.stdout + result.stderr

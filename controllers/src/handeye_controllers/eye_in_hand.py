@@ -46,7 +46,7 @@ from handeye_controllers.learning.storage import (
 )
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
-from handeye_hal.errors import ConfigError
+from handeye_hal.errors import ConfigError, UsageError
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
@@ -150,7 +150,8 @@ class EyeInHandController(Controller, LearnedState):
         if limits is None or not np.all(np.isfinite(np.r_[limits.lower[1:3],
                                                           limits.upper[1:3]])):
             raise ConfigError("needs finite joint limits on θ2 and θ3: they size the bins")
-        assert rig.camera is not None
+        if rig.camera is None:
+            raise ConfigError("the rig describes no camera")
         self.half_size = np.array([rig.camera.width / 2, rig.camera.height / 2])
         self.network = Network(5, hidden, 3)
         self.granularity = tuple(granularity)
@@ -179,7 +180,8 @@ class EyeInHandController(Controller, LearnedState):
             # the bins span the inputs' expected values (thesis 4.2.2): ±1 for the image
             # error, the joint ranges for θ2 and θ3
             limits = self.rig.joint_limits
-            assert limits is not None
+            if limits is None:
+                raise ConfigError("the rig describes no joint limits")
             low = [-1.0, -1.0, -1.0, limits.lower[1], limits.lower[2]]
             high = [1.0, 1.0, 1.0, limits.upper[1], limits.upper[2]]
             for cells in self.granularity:
@@ -214,7 +216,12 @@ class EyeInHandController(Controller, LearnedState):
                     and abs(error[2]) < factor * self.area_tolerance)
 
     def step(self, observation: Observation, reference: Reference) -> Command:
-        assert observation.joints is not None and observation.frame is not None
+        if observation.joints is None:
+            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
+                             "controller requires")
+        if observation.frame is None:
+            raise UsageError("the observation holds no camera frame: the rig lacks the camera this"
+                             " controller requires")
         frame, joints = observation.frame, observation.joints
         goal = np.r_[reference["goal_position"], reference["goal_area"]]
         if not self._frames.take(joints, frame):  # act on frames exposed at rest only
@@ -251,7 +258,8 @@ class EyeInHandController(Controller, LearnedState):
             delta = delta + self._rng.normal(0, self.exploration * fade, 3)
         delta = np.clip(delta, -self.max_step, self.max_step)
         limits = self.rig.joint_limits
-        assert limits is not None
+        if limits is None:
+            raise ConfigError("the rig describes no joint limits")
         target = np.clip(theta + delta, limits.lower, limits.upper)
         self._pending = target
         self._moves += 1

@@ -23,7 +23,7 @@ from handeye_controllers.learning.memory import FifoMemory
 from handeye_controllers.learning.network import Network
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError
+from handeye_hal.errors import ConfigError, UsageError
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
@@ -82,7 +82,8 @@ class EyeInHand2DController(Controller):
                            ("camera_unit", camera_unit), ("tolerance", tolerance)):
             if not value > 0:
                 raise ConfigError(f"must be > 0, got {value}", path=key)
-        assert rig.camera is not None
+        if rig.camera is None:
+            raise ConfigError("the rig describes no camera")
         self.half = np.array([rig.camera.width / 2, rig.camera.height / 2])
         self.network = Network(3, hidden, 2)
         self.memory_size = memory
@@ -111,8 +112,14 @@ class EyeInHand2DController(Controller):
         return np.array([blob.x / self.half[0], blob.y / self.half[1], theta[1]])
 
     def step(self, observation: Observation, reference: Reference) -> Command:
-        assert observation.joints is not None and observation.frame is not None
-        assert self._learner is not None
+        if observation.joints is None:
+            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
+                             "controller requires")
+        if observation.frame is None:
+            raise UsageError("the observation holds no camera frame: the rig lacks the camera this"
+                             " controller requires")
+        if self._learner is None:
+            raise UsageError("EyeInHand2DController: no learner yet: call reset() before step()")
         frame = observation.frame
         if frame.sequence == self._sequence or frame.t < self._last_cycle + self.cycle_time:
             return Command()
@@ -139,7 +146,8 @@ class EyeInHand2DController(Controller):
             delta = self.network.forward(self._learner.weights(),
                                          self._inputs(blob, theta)[None, :])[0] * STEP_SCALE
         limits = self.rig.joint_limits
-        assert limits is not None
+        if limits is None:
+            raise ConfigError("the rig describes no joint limits")
         self._moves += 1
         target = np.clip(theta + np.clip(delta, -0.3, 0.3), limits.lower, limits.upper)
         return Command(joints=JointCommand(CommandMode.POSITION, target))

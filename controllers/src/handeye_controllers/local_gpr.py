@@ -48,7 +48,7 @@ from handeye_controllers.image_servo import (
 )
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError
+from handeye_hal.errors import ConfigError, UsageError
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Pascals
@@ -180,7 +180,8 @@ class LocalGPRController(Controller):
                 "reach": getattr(self, "_reach", 1.0)}
 
     def step(self, observation: Observation, reference: Reference) -> Command:
-        assert self.model is not None
+        if self.model is None:
+            raise UsageError("LocalGPRController: no model yet: call reset() before step()")
         frame = observation.frame
         if frame is None or frame.sequence == self._sequence:
             return Command()  # one decision per frame; the chambers hold meanwhile
@@ -229,7 +230,10 @@ class LocalGPRController(Controller):
     def _learn(self, motion: FloatArray) -> None:
         """Algorithm 2 with the move of the last ``sample_frames`` frames and the image
         motion over them (summed): a window starts afresh after a lost frame."""
-        assert self.model is not None and self._a is not None
+        if self.model is None:
+            raise UsageError("LocalGPRController: no model yet: call reset() before step()")
+        if self._a is None:
+            raise UsageError("LocalGPRController: no a yet: call reset() before step()")
         if not self.learn:
             return
         if self._window is None or not finite(motion):

@@ -47,7 +47,7 @@ from handeye_controllers.local_network_joint import (
 from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
-from handeye_hal.errors import ConfigError
+from handeye_hal.errors import ConfigError, UsageError
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Pascals, RadiansPerSecond, RadiansPerSecond2, Seconds
@@ -180,7 +180,8 @@ class LocalNetworkController(Controller, LearnedState):
             raise ConfigError(f"expected 'pressure' or 'command', got {target!r}", path="target")
         self.target = target
         self.change_detection = change_detection
-        assert rig.joint_limits is not None
+        if rig.joint_limits is None:
+            raise ConfigError("the rig describes no joint limits")
         self._range = np.maximum(np.abs(rig.joint_limits.lower), np.abs(rig.joint_limits.upper))
         self._joints: list[JointLearning] = []
 
@@ -222,7 +223,12 @@ class LocalNetworkController(Controller, LearnedState):
         return JointLearning(learners, self.derivative_window, self.sample_half_window)
 
     def step(self, observation: Observation, reference: Reference) -> Command:
-        assert observation.joints is not None and observation.pressures is not None
+        if observation.joints is None:
+            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
+                             "controller requires")
+        if observation.pressures is None:
+            raise UsageError("the observation holds no pressures: the rig lacks the valves this "
+                             "controller requires")
         t = observation.t
         dt = self.rig.control_period
         self._t0 = t if self._t0 is None else self._t0

@@ -20,7 +20,7 @@ import numpy as np
 
 from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError
+from handeye_hal.errors import ConfigError, UsageError
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Pascals, RadiansPerSecond, Seconds
@@ -96,7 +96,9 @@ class PIDPressureController(Controller):
         self._saturated = 0.0
 
     def step(self, observation: Observation, reference: Reference) -> Command:
-        assert observation.joints is not None  # guaranteed by `requires`
+        if observation.joints is None:
+            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
+                             "controller requires")
         q = observation.joints.q
         dt = self.rig.control_period
         q_ref = q if reference.q is None else reference.q

@@ -45,7 +45,7 @@ from handeye_controllers.tracking.release import ReleaseRule
 from handeye_controllers.tracking.signals import tracking_signals, tracking_values
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError
+from handeye_hal.errors import ConfigError, UsageError
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Attention,
@@ -101,7 +101,10 @@ class KalmanTrackingController(Controller):
             raise ConfigError("needs a robot with position set-points for x1, x2 (, φ)")
         rig.require_features("kalman-tracking", target, BLOB_FEATURES)
         rig.require_features("kalman-tracking", lamp, BLOB_FEATURES)
-        assert rig.joint_limits is not None and rig.camera is not None
+        if rig.joint_limits is None:
+            raise ConfigError("the rig describes no joint limits")
+        if rig.camera is None:
+            raise ConfigError("the rig describes no camera")
         self.calibration, self.filters, self.pursuit_parameters = calibration, filters, pursuit
         self.loading, self.rt_learning = loading, reaction_time_learning
         self.lambda_search = lambda_search
@@ -140,7 +143,12 @@ class KalmanTrackingController(Controller):
 
     # -- the state machine ----------------------------------------------------------------
     def step(self, observation: Observation, reference: Reference) -> Command:
-        assert observation.joints is not None and observation.frame is not None
+        if observation.joints is None:
+            raise UsageError("the observation holds no joint state: the rig lacks the robot "
+                             "this controller requires")
+        if observation.frame is None:
+            raise UsageError("the observation holds no camera frame: the rig lacks the camera "
+                             "this controller requires")
         self.validation_estimate, self.rt_learned_now = None, None
         if self.trials is not None:
             self.trials.ended = None
@@ -149,7 +157,9 @@ class KalmanTrackingController(Controller):
         joints = observation.joints
         command = self._track(observation, joints)
         pursuit = self.pursuit
-        assert pursuit is not None
+        if pursuit is None:
+            raise UsageError("kalman-tracking tracks without a pursuit state (a bug of its "
+                             "phases)")
         if pursuit.expected is None:
             return command
         attention = {self.target: Attention(pursuit.expected)}
@@ -158,7 +168,10 @@ class KalmanTrackingController(Controller):
 
     def _visit(self, observation: Observation) -> Command:
         joints, frame = observation.joints, observation.frame
-        assert joints is not None and frame is not None
+        if joints is None:
+            raise UsageError("the observation holds no joint state")
+        if frame is None:
+            raise UsageError("the observation holds no camera frame")
         goal = self.visits.next_goal()
         if goal is not None:
             return Command(joints=self._set_point(joints.q, goal))
@@ -181,7 +194,9 @@ class KalmanTrackingController(Controller):
             self.phase = Phase.VALIDATE
             self.visits = Visits(self._validation)
             return Command()
-        assert self.table is not None
+        if self.table is None:
+            raise UsageError("kalman-tracking has no hand-eye table after its visits (a bug of "
+                             "its phases)")
         self.pursuit = PursuitState(self.table, self.pursuit_parameters, self.filters,
                                     self.frame_period, joints.q[:2])
         self._sequence = self.visits.frames.sequence  # tracking starts with the next frame
@@ -192,7 +207,9 @@ class KalmanTrackingController(Controller):
         return Command()
 
     def _learn_rt(self, scale: float, initial: float) -> None:
-        assert self.rt_learning is not None
+        if self.rt_learning is None:
+            raise UsageError("kalman-tracking learns the reaction time without its learner (a "
+                             "bug of its phases)")
         self.rt_trials = ReactionTimeTrials.start(initial, scale, self.rt_learning, self._rng)
         self.phase = Phase.LEARN_RT
 
@@ -214,7 +231,11 @@ class KalmanTrackingController(Controller):
 
     def _track(self, observation: Observation, joints: JointState) -> Command:
         pursuit, frame = self.pursuit, observation.frame
-        assert pursuit is not None and frame is not None
+        if pursuit is None:
+            raise UsageError("kalman-tracking tracks without a pursuit state (a bug of its "
+                             "phases)")
+        if frame is None:
+            raise UsageError("the observation holds no camera frame")
         error = None
         if frame.sequence != self._sequence:
             self._sequence = frame.sequence
@@ -231,7 +252,9 @@ class KalmanTrackingController(Controller):
 
     def _new_frame(self, observation: Observation, joints: JointState,
                    pursuit: PursuitState) -> float:
-        assert observation.frame is not None
+        if observation.frame is None:
+            raise UsageError("the observation holds no camera frame: the rig lacks the camera "
+                             "this controller requires")
         hand = joints.q[:2]
         z = pursuit.measure(Seen.of(observation.features[self.target]))
         passed = z is not None and self.detector is not None and self.detector.passed(z)
@@ -239,7 +262,9 @@ class KalmanTrackingController(Controller):
             self.rt_trials.scored = False
         if self.phase is Phase.LEARN_RT:
             trials = self.rt_trials
-            assert trials is not None
+            if trials is None:
+                raise UsageError("kalman-tracking is in a trial phase without its trials (a bug of "
+                             "its phases)")
             trials.frame(hand, z, passed)
             if trials.search.done:
                 self.rt_table[trials.scale] = self.rt_learned_now = trials.search.best
@@ -254,7 +279,9 @@ class KalmanTrackingController(Controller):
                        pursuit: PursuitState) -> Command | None:
         """Reaching trials; between them, the RT of a new λ is learned first."""
         trials = self.trials
-        assert trials is not None
+        if trials is None:
+            raise UsageError("kalman-tracking is in a trial phase without its trials (a bug of "
+                             "its phases)")
         search = trials.search
         if self.rt_trials is not None and trials.between_trials and \
                 search.current not in self.rt_table:
@@ -263,7 +290,8 @@ class KalmanTrackingController(Controller):
             return None
         action, start = trials.step(joints, error, pursuit)
         if action == "move":
-            assert start is not None
+            if start is None:
+                raise UsageError("a reaching trial moved without a start (a bug of its phases)")
             return Command(joints=self._set_point(joints.q, start))
         if action == "wait":
             return Command()
@@ -281,7 +309,8 @@ class KalmanTrackingController(Controller):
 
     def _set_point(self, q: FloatArray, xy: FloatArray) -> JointCommand:
         limits = self.rig.joint_limits
-        assert limits is not None
+        if limits is None:
+            raise ConfigError("the rig describes no joint limits")
         values = q.copy()
         values[:2] = xy
         return JointCommand(CommandMode.POSITION, np.clip(values, limits.lower, limits.upper))

@@ -48,7 +48,7 @@ from handeye_controllers.ttc.criterion import VisualInterpolator, criterionator,
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.description import RigDescription
-from handeye_hal.errors import ConfigError
+from handeye_hal.errors import ConfigError, UsageError
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, CommandMode, JointCommand, Observation, Reference
 
@@ -147,7 +147,8 @@ class TimeToContactController(Controller, LearnedState):
         self.order = order or None
         self.babble = babble
         limits = rig.joint_limits
-        assert limits is not None
+        if limits is None:
+            raise ConfigError("the rig describes no joint limits")
         self.max_acceleration = limits.max_acceleration
         self._learner: Learner | None = None
 
@@ -193,7 +194,11 @@ class TimeToContactController(Controller, LearnedState):
                      xi1d * RATE_SCALE, joints[1:3], joints[3:6], joints[6:9]]
 
     def step(self, observation: Observation, reference: Reference) -> Command:
-        assert observation.joints is not None and self._learner is not None
+        if observation.joints is None:
+            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
+                             "controller requires")
+        if self._learner is None:
+            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
         remaining_s = float(reference["remaining"])
         attempt, trial = float(reference["attempt"]), float(reference["trial"])
         if self._episode != (attempt, trial):  # a new trial or repeat: a new start
@@ -245,7 +250,8 @@ class TimeToContactController(Controller, LearnedState):
         return self._command(acceleration)
 
     def _command(self, acceleration: FloatArray) -> Command:
-        assert self.max_acceleration is not None
+        if self.max_acceleration is None:
+            raise ConfigError("the rig describes no joint acceleration limits")
         clipped = np.clip(acceleration, -self.max_acceleration, self.max_acceleration)
         return Command(joints=JointCommand(CommandMode.ACCELERATION, clipped))
 
@@ -253,7 +259,8 @@ class TimeToContactController(Controller, LearnedState):
                xi1: FloatArray, state: FloatArray, ddq: FloatArray) -> None:
         """Eq. 5.41: the sample "from the visual state and the joints at i−1, the
         acceleration applied, ``ddq``, led to this frame's"; and keep this tick's."""
-        assert self._learner is not None
+        if self._learner is None:
+            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
         if raw is not None and self._previous is not None:
             if self.inputs == "differences":
                 # the second difference sees the mean acceleration of the two ticks
@@ -279,14 +286,16 @@ class TimeToContactController(Controller, LearnedState):
                 Signal("samples", "1", "samples in the learner's memory"))
 
     def diagnostics(self) -> dict[str, Any]:
-        assert self._learner is not None
+        if self._learner is None:
+            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
         return {"remaining_ticks": self._remaining, "order": self._order,
                 "samples": float(len(self._learner.memory))}
 
     # -- learned state ----------------------------------------------------------------------
     def save_learned(self, directory: Path) -> None:
         """Weights and samples (``state.json``/``.npz``)."""
-        assert self._learner is not None
+        if self._learner is None:
+            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
         x, y = self._learner.memory.arrays()
         save_arrays(Path(directory), {"controller": "time-to-contact",
                                       "hidden": self.network.n_hidden},
@@ -294,7 +303,8 @@ class TimeToContactController(Controller, LearnedState):
 
     def load_learned(self, directory: Path) -> None:
         """Start from a saved state (its weights and its newest samples)."""
-        assert self._learner is not None
+        if self._learner is None:
+            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
         description, arrays = load_arrays(Path(directory))
         expect_controller(description, "time-to-contact", self.network.n_hidden, directory)
         where = f"learned state in {str(directory)!r}"
