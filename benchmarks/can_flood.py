@@ -59,7 +59,7 @@ def cycles_under(rate: float, seconds: float, channel: str) -> dict[str, float]:
     flooder = threading.Thread(target=_flood, args=(channel, rate, stop, sent), daemon=True)
     cycles, timed_out = 0, False
     try:
-        valves = valve.devices.valves
+        valves = valve.valves
         valves.activate()
         if rate:
             flooder.start()

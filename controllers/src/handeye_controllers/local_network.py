@@ -40,6 +40,7 @@ from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.storage import load_arrays, save_arrays
 from handeye_controllers.local_network_joint import (
     N_INPUTS,
+    HistoryRow,
     JointLearning,
     joint_arrays,
     restore_joints,
@@ -240,10 +241,10 @@ class LocalNetworkController(Controller, LearnedState):
         for j, joint in enumerate(self._joints):
             theta_measured = float(observation.joints.q[j])
             p1_measured = float(observation.pressures.p[2 * j])
-            joint.history.append([t, theta_measured, 2 * p1_measured / self.total - 1, 0.0])
+            joint.history.append(HistoryRow(t, theta_measured, 2 * p1_measured / self.total - 1))
             if len(joint.history) >= 2:  # what the last set-point did to the pressure
-                joint.valve.update(joint.history[-2][2], joint.history[-2][3],
-                                   joint.history[-1][2])
+                before, now = joint.history[-2], joint.history[-1]
+                joint.valve.update(before.pressure, before.command, now.pressure)
             self._learn(j, joint, t)
             estimate = joint.derivatives.update(t, theta_measured)
             theta, rate = estimate.value, estimate.rate
@@ -262,7 +263,7 @@ class LocalNetworkController(Controller, LearnedState):
                 scaled = joint.valve.setpoint(float(state[0]), scaled)
             scaled += self._exploration_noise(t)
             p1 = self._pressure(scaled)
-            joint.history[-1][3] = 2 * p1 / self.total - 1
+            joint.history[-1].command = 2 * p1 / self.total - 1  # the set-point sent now
             p[2 * j:2 * j + 2] = self.pairs.split(np.array([p1]))
             if j == 0:
                 self._diagnostics = {
@@ -281,16 +282,17 @@ class LocalNetworkController(Controller, LearnedState):
         if len(history) < history.maxlen:  # type: ignore[operator]
             return
         h = self.sample_half_window
-        times = np.array([row[0] for row in history])
-        angles = np.array([row[1] for row in history])
+        times = np.array([row.t for row in history])
+        angles = np.array([row.theta for row in history])
         fit = fit_derivatives(times, angles, at=float(times[h]), degree=2)
-        centre = np.array([history[h][2], fit.value / self._range[j],
+        centre = np.array([history[h].pressure, fit.value / self._range[j],
                            fit.rate / self.velocity_scale,
                            fit.acceleration / self.acceleration_scale])
         if joint.previous_centre is not None:
             x = np.concatenate([joint.previous_centre, centre[1:]])
             # the pressure reached at the centre (or the set-point that led there)
-            y = np.array([history[h][2] if self.target == "pressure" else history[h - 1][3]])
+            y = np.array([history[h].pressure if self.target == "pressure"
+                          else history[h - 1].command])
             # exploration's scatter is no change; frozen weights could not relearn
             if self.change_detection and self.learning != "frozen" \
                     and not self._exploring(t) and joint.forget_if_changed(self.network, x, y):

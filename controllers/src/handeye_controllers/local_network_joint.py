@@ -8,8 +8,10 @@ part of all joints into the named arrays of a saved state (``j{j}.valve``,
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -23,10 +25,21 @@ from handeye_controllers.learning.valve_lag import ValveLag
 from handeye_hal.arrays import FloatArray
 from handeye_hal.errors import ConfigError
 
-__all__ = ["N_INPUTS", "JointLearning", "joint_arrays", "restore_joints"]
+__all__ = ["HistoryRow", "N_INPUTS", "JointLearning", "joint_arrays", "restore_joints"]
 
 N_INPUTS = 7
 """Network inputs: (p1, θ, θ', θ'') now and (θ, θ', θ'') one period later, scaled."""
+
+
+@dataclass(slots=True)
+class HistoryRow:
+    """One tick of a joint: time [s], measured angle [rad], agonist pressure and the
+    set-point sent (both scaled to [-1, 1]; the set-point NaN until it is sent)."""
+
+    t: float
+    theta: float
+    pressure: float
+    command: float = math.nan
 
 
 class JointLearning:
@@ -36,8 +49,8 @@ class JointLearning:
         self.learners = learners
         self.recent = FifoMemory(N_INPUTS, 1, capacity=50)  # to pick the best learner
         self.derivatives = PolynomialDerivatives(window=window, degree=2)
-        # (t, θ, scaled p1, scaled command) of the last 2h+1 ticks, for centred estimates
-        self.history: deque[list[float]] = deque(maxlen=2 * half_window + 1)
+        # the last 2h+1 ticks, for centred estimates
+        self.history: deque[HistoryRow] = deque(maxlen=2 * half_window + 1)
         self.previous_centre: FloatArray | None = None  # scaled state at the centre, one tick ago
         self.valve = ValveLag()
         self.change = ChangeDetector()
