@@ -75,13 +75,16 @@ def test_a_learner_that_forgets_keeps_its_weights_until_it_has_new_samples(memor
                             refill=10)
     for x in np.linspace(-1, 1, 20):
         learner.add(np.array([x]), np.array([np.sin(x)]))
+    learner.update()
     trained = learner.weights().copy()
     learner.forget()
     assert len(learner.memory) == 0
     for x in np.linspace(-1, 1, 9):  # fewer than `refill`: no round on them
         learner.add(np.array([x]), np.array([2.0]))
+        learner.update()
         assert np.array_equal(learner.weights(), trained)
     learner.add(np.array([0.1]), np.array([2.0]))  # the tenth, in a bin of its own
+    learner.update()
     assert not np.array_equal(learner.weights(), trained)
 
 
@@ -91,11 +94,14 @@ def test_a_memory_that_never_refills_does_not_stop_learning():
     learner = InlineLearner(network, memory, network.initial_weights(np.random.default_rng(0)),
                             refill=10, min_samples=2)
     learner.forget()
+    learner.update()
     trained = learner.weights().copy()
     for k in range(99):  # under ten times `refill` offered: still waiting
         learner.add(np.array([np.sin(k)]), np.array([1.0]))
+        learner.update()
         assert np.array_equal(learner.weights(), trained)
     learner.add(np.array([0.3]), np.array([1.0]))
+    learner.update()
     assert not np.array_equal(learner.weights(), trained)
 
 

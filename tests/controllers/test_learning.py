@@ -141,6 +141,7 @@ def test_inline_learner_trains_deterministically():
         for xi in x:
             learner.add(xi, np.sin(2 * xi))
         for _ in range(5):
+            learner.update()
             w = learner.weights()
             learner.add(x[0], np.sin(2 * x[0]))  # a new sample: the next call trains again
         return w, learner.last_error

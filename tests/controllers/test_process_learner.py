@@ -30,7 +30,7 @@ def test_it_learns_as_the_inline_learner_does_and_stops():
             learner.add(x, np.sin(2 * x))
             inline.add(x, np.sin(2 * x))
         for _ in range(30):
-            inline.weights()
+            inline.update()
             inline.memory.version += 1  # force another round, as time passes
         assert wait_until(lambda: learner.rounds >= 30)
         start = learner.fit_error(xs, np.sin(2 * xs))

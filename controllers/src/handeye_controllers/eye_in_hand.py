@@ -251,6 +251,7 @@ class EyeInHandController(Controller, LearnedState):
         learner = best_learner(self._learners, *self._recent.arrays()) \
             if len(self._learners) > 1 else self._learners[0]
         x = self._inputs(self._error(blob, goal), theta)
+        learner.update()  # an inline learner trains here, in the tick
         delta = self.network.forward(learner.weights(), x[None, :])[0] * STEP_SCALE
         samples = len(learner.memory)
         if self.exploration:

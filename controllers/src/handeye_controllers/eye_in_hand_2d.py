@@ -143,6 +143,7 @@ class EyeInHand2DController(Controller):
         if self._seeds:
             delta = self._seeds.pop(0)
         else:
+            self._learner.update()  # an inline learner trains here, in the tick
             delta = self.network.forward(self._learner.weights(),
                                          self._inputs(blob, theta)[None, :])[0] * STEP_SCALE
         limits = self.rig.joint_limits

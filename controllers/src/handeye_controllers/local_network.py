@@ -257,6 +257,7 @@ class LocalNetworkController(Controller, LearnedState):
             learner = best_learner(joint.learners, *joint.recent.arrays()) \
                 if len(joint.learners) > 1 else joint.learners[0]
             joint.driver = joint.learners.index(learner)
+            learner.update()  # an inline learner trains here, in the tick
             scaled = float(self.network.forward(learner.weights(),
                                                 np.concatenate([state, wanted])[None, :])[0, 0])
             if self.target == "pressure":  # the network gave the pressure to reach

@@ -59,7 +59,7 @@ class JointLearning:
     def forget_if_changed(self, network: Network, x: FloatArray, y: FloatArray) -> bool:
         """Feed the change detector the new sample's prediction error (before the sample is
         learned); on a change, every learner and the recent memory forget their samples."""
-        weights = self.learners[self.driver].published  # weights() would train (inline)
+        weights = self.learners[self.driver].published  # what drove the last tick
         predicted = network.forward(weights, x[None, :])[0]
         if not self.change.update(float(np.sum((y - predicted) ** 2))):
             return False

@@ -6,9 +6,9 @@ to the learner, weights flow back, and the control tick never waits for learning
 - :class:`BackgroundLearner` trains in a thread, forever warm-starting from its last
   weights on the memory's current content; ``weights()`` returns the newest published
   weights at once. For real-time runs.
-- :class:`InlineLearner` does one bounded round of training inside ``weights()``. It is
-  deterministic (same seed, same run), which simulated experiments need, at the price of
-  a bounded cost in the tick.
+- :class:`InlineLearner` does one bounded round of training when the controller calls
+  ``update()`` (``weights()`` never trains). It is deterministic (same seed, same run),
+  which simulated experiments need, at the price of a bounded cost in the tick.
 - :class:`ProcessLearner` trains in a process of its own (``lummel``), so it shares
   neither the tick's time nor its interpreter lock; for real-time runs on several cores.
 - :class:`FrozenLearner` never trains: to run a learned state unchanged.
@@ -95,8 +95,12 @@ class Learner:
         self.memory.clear()
         self._refilling = 0
 
+    def update(self) -> None:
+        """Train now, in the caller, if this learner trains there (:class:`InlineLearner`:
+        one round when its samples changed); the others train elsewhere or not at all."""
+
     def weights(self) -> FloatArray:
-        """The newest published weights (never blocks on training)."""
+        """The newest published weights (never trains, never blocks on training)."""
         return self._published
 
     @property
@@ -142,16 +146,16 @@ class Learner:
 
 
 class InlineLearner(Learner):
-    """Trains one round in each :meth:`weights` call: deterministic, bounded cost."""
+    """Trains one round in each :meth:`update` call whose samples changed (or before the
+    first round): deterministic, bounded cost, in the controller's tick."""
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)  # type: ignore[arg-type]
         self._seen = -1
 
-    def weights(self) -> FloatArray:
+    def update(self) -> None:
         if (self.memory.version != self._seen or self.rounds == 0) and self.train_round():
             self._seen = self.memory.version
-        return self._published
 
 
 class BackgroundLearner(Learner):

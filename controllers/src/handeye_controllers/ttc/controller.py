@@ -243,6 +243,7 @@ class TimeToContactController(Controller, LearnedState):
             x = self._difference_inputs(before, now, xi0d, state)
         else:
             x = self._thesis_inputs(xi0, xi1, xi0d, xi1d, state)
+        self._learner.update()  # an inline learner trains here, in the tick
         acceleration = self.network.forward(self._learner.weights(), x[None, :])[0]
         if attempt > 0 and self.exploration:
             acceleration = acceleration + self._rng.normal(0.0, self.exploration * attempt, 3)
