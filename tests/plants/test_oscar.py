@@ -508,7 +508,7 @@ def test_every_icann_trial_starts_from_home_with_the_object_in_one_place():
         plant.step(0.04)
         joints = JointState(t=plant.time, q=plant.trajectory.q[[0, 2]], dq=np.zeros(2))
         task.judge(Observation(t=plant.time, joints=joints, frame=plant.frame()),
-                   Reference(t=plant.time), Command(), {})
+                   Reference(t=plant.time), Command(), plant.truth())
         task.direct(plant.time)  # the next trial is set up before the next tick is sensed
         assert task.diagnostics()["trial"] == trial
         np.testing.assert_allclose(plant.trajectory.q, home, atol=1e-12)
