@@ -81,7 +81,7 @@ def _cmd_metrics(args: argparse.Namespace) -> int:
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from handeye_hal.stopping import terminate_raises
     from handeye_hal.sweep.engine import SweepStopped, run_sweep, sweep_client
-    from handeye_hal.sweep.report import write_report
+    from handeye_hal.sweep.report import classify, write_report
     from handeye_hal.sweep.spec import load_sweep
 
     if args.workers is not None and args.workers < 1:
@@ -99,6 +99,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             print(f"handeye: {exc}; the points that ran are kept, and the same command "
                   "resumes the sweep", file=sys.stderr)
     written = write_report(spec, results)
+    results = classify(spec, results)
     done = sum(row.get("status") == "completed" for _, row in results)
     skipped = sum(bool(row.get("skipped")) for _, row in results)
     print(f"{done} of {len(results)} completed ({skipped} already were); "
@@ -108,7 +109,8 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
             print(f"  {point.name}: {row.get('status')} {row.get('error', '')}")
     if stopped is not None:
         return 128 + stopped
-    return 0 if done == len(results) else 1
+    diverged = sum(row.get("status") == "diverged" for _, row in results)
+    return 0 if done + diverged == len(results) else 1  # a diverged run is a result
 
 
 def _cmd_check_run(args: argparse.Namespace) -> int:

@@ -21,7 +21,7 @@ from matplotlib.figure import Figure
 
 from handeye_hal.sweep.spec import Point, SweepSpec
 
-__all__ = ["Summary", "summarise", "write_report"]
+__all__ = ["Summary", "classify", "summarise", "write_report"]
 
 _T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201,
          2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069,
@@ -38,8 +38,26 @@ Summary = tuple[dict[str, Any], str, int, float, float, float]
 """(grid values, metric, n, mean, standard deviation, half width of the 95 % interval)."""
 
 
+def classify(spec: SweepSpec, results: Sequence[tuple[Point, dict[str, Any]]]
+             ) -> list[tuple[Point, dict[str, Any]]]:
+    """The rows with every completed run beyond a bound of ``spec.diverged`` marked
+    ``"diverged"`` (with the metric and bound in its ``error``)."""
+    out = []
+    for point, row in results:
+        if row.get("status") == "completed" and spec.diverged:
+            metrics = row.get("metrics", {})
+            beyond = [f"{m} = {metrics.get(m)} beyond {bound:g}"
+                      for m, bound in spec.diverged.items()
+                      if m in metrics and not (_finite(metrics[m]) and metrics[m] <= bound)]
+            if beyond:
+                row = {**row, "status": "diverged", "error": "; ".join(beyond)}
+        out.append((point, row))
+    return out
+
+
 def summarise(results: Sequence[tuple[Point, dict[str, Any]]]) -> list[Summary]:
-    """Mean, spread and 95 % interval of every metric per grid point (completed runs)."""
+    """Mean, spread and 95 % interval of every metric per grid point (completed runs;
+    diverged ones are counted apart, :func:`classify`)."""
     groups: dict[tuple[Any, ...], list[dict[str, float]]] = {}
     values_of: dict[tuple[Any, ...], dict[str, Any]] = {}
     for point, row in results:
@@ -67,6 +85,7 @@ def _finite(value: Any) -> bool:
 def write_report(spec: SweepSpec, results: Sequence[tuple[Point, dict[str, Any]]]
                  ) -> list[Path]:
     """Write ``results.csv``, ``summary.md`` and ``plots/``; return their paths."""
+    results = classify(spec, results)
     spec.out.mkdir(parents=True, exist_ok=True)
     written = [_table(spec, results)]
     summary = summarise(results)
@@ -100,9 +119,12 @@ def _cell(value: Any) -> str:
 def _markdown(spec: SweepSpec, summary: list[Summary],
               results: Sequence[tuple[Point, dict[str, Any]]]) -> Path:
     done = sum(row.get("status") == "completed" for _, row in results)
+    diverged = sum(row.get("status") == "diverged" for _, row in results)
+    bounds = ", ".join(f"`{m}` > {b:g}" for m, b in spec.diverged.items())
+    apart = f"; {diverged} diverged ({bounds}), kept out of the statistics" if bounds else ""
     lines = [f"# Sweep of {spec.scenario.name}", "",
-             f"{len(results)} runs, {done} completed; seeds {list(spec.seeds)}; mean ± standard "
-             "deviation, [95 % interval of the mean], over the seeds.", "",
+             f"{len(results)} runs, {done} completed{apart}; seeds {list(spec.seeds)}; mean ± "
+             "standard deviation, [95 % interval of the mean], over the seeds.", "",
              "| " + " | ".join([*spec.parameters, "metric", "n", "mean", "sd", "95 % interval"])
              + " |", "|" + " --- |" * (len(spec.parameters) + 5)]
     for values, metric, n, mean, sd, half in summary:

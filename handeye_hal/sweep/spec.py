@@ -12,6 +12,9 @@
     [grid]                                   # one point per combination, times the seeds
     "controller.null_samples" = [true, false]
 
+    [diverged]                               # optional: a run with a metric beyond its
+    "error_step1_m" = 0.5                    # bound has diverged: counted, not averaged
+
 Each point is an ordinary run directory, named after its grid values and seed and the
 hash of its resolved configuration: a point whose hash already has a completed run is
 not run again.
@@ -19,6 +22,7 @@ not run again.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -72,6 +76,9 @@ class SweepSpec:
     grid: Mapping[str, tuple[Any, ...]]
     out: Path
     source: Path | None = None
+    diverged: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    """Metric -> bound: a completed run with a metric beyond its bound (or not finite)
+    counts as diverged, apart from the summary's statistics."""
 
     @property
     def parameters(self) -> tuple[str, ...]:
@@ -165,10 +172,16 @@ def load_sweep(path: str | Path, *, out: str | Path | None = None,
         raise ConfigError(f"cannot read sweep {str(path)!r}: {exc.strerror}") from exc
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: not UTF-8 text (byte {exc.start})") from exc
-    unknown = sorted(set(raw) - {"scenario", "seeds", "set", "grid", "out"})
+    unknown = sorted(set(raw) - {"scenario", "seeds", "set", "grid", "out", "diverged"})
     if unknown:
         raise ConfigError(f"unknown keys {unknown} (accepted: scenario, seeds, set, grid, "
-                          "out)", path=str(path))
+                          "out, diverged)", path=str(path))
+    diverged = raw.get("diverged", {})
+    if not isinstance(diverged, Mapping) or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            for v in diverged.values()):
+        raise ConfigError("expected a table of metric = finite bound (a run whose metric "
+                          "exceeds it counts as diverged)", path="diverged")
     if not isinstance(raw.get("scenario"), str):
         raise ConfigError("expected the path of a scenario file", path="scenario")
     scenario = (path.parent / raw["scenario"]).resolve()
@@ -193,7 +206,7 @@ def load_sweep(path: str | Path, *, out: str | Path | None = None,
                      seeds=_seeds(list(seeds)) if seeds else _seeds(raw.get("seeds", [0])),
                      fixed=dict(fixed), grid={k: tuple(v) for k, v in grid.items()},
                      out=Path(out) if out is not None else Path(raw.get("out", default_out)),
-                     source=path)
+                     source=path, diverged={k: float(v) for k, v in diverged.items()})
     if spec.size > MAX_POINTS:
         raise ConfigError(f"{spec.size} points ({' × '.join(str(len(v)) for v in grid.values())}"
                           f" grid values × {len(spec.seeds)} seeds); at most {MAX_POINTS} in one "

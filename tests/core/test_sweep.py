@@ -217,3 +217,24 @@ def test_duplicates_unbounded_sweeps_and_bad_addresses_are_refused(tmp_path):
     with pytest.raises(ConfigError, match="--workers: expected at least one worker"), \
             sweep_client(workers=-2):
         pass
+
+
+def test_a_diverged_run_is_counted_apart_from_the_statistics(tmp_path):
+    from handeye_hal.sweep.report import classify, summarise
+
+    spec = load_sweep(sweep_file(tmp_path, 'seeds = [1, 2, 3]\n[diverged]\n"rms_error_deg" '
+                                           '= 10.0\n'))
+    points = spec.points()
+    rows = [{"status": "completed", "metrics": {"rms_error_deg": value}}
+            for value in (1.0, 3.0, 117.0)]
+    results = classify(spec, list(zip(points, rows, strict=True)))
+    assert [row["status"] for _, row in results] == ["completed", "completed", "diverged"]
+    assert "rms_error_deg = 117.0 beyond 10" in results[2][1]["error"]
+    (summary,) = summarise(results)
+    assert summary[1:4] == ("rms_error_deg", 2, 2.0)  # over the two that did not diverge
+    written = write_report(spec, list(zip(points, rows, strict=True)))
+    text = (spec.out / "summary.md").read_text()
+    assert "1 diverged (`rms_error_deg` > 10), kept out of the statistics" in text
+    assert any(p.name == "results.csv" for p in written)
+    with pytest.raises(ConfigError, match="diverged: expected a table of metric = finite"):
+        load_sweep(sweep_file(tmp_path, '[diverged]\n"x" = "big"\n', "bad.toml"))
