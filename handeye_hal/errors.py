@@ -27,6 +27,7 @@ __all__ = [
     "DuplicatePluginError",
     "HandeyeError",
     "present",
+    "unobserved",
     "MissingDependencyError",
     "PluginLoadError",
     "PluginNotFoundError",
@@ -145,6 +146,13 @@ class SimulationDivergedError(HandeyeError, ArithmeticError):
 class UsageError(HandeyeError, RuntimeError):
     """An object was used out of its order (``step`` before ``reset``, a state asked for
     before it exists): a bug in the calling code, named in one line."""
+
+
+def unobserved(what: str, device: str) -> UsageError:
+    """The error of an observation without ``what`` (e.g. "joint state"), which the
+    ``device`` (e.g. "robot") the controller requires gives."""
+    return UsageError(f"the observation holds no {what}: the rig lacks the {device} this "
+                      "controller requires")
 
 
 def present(value: T | None, what: str) -> T:

@@ -8,7 +8,7 @@ from typing import Annotated
 import numpy as np
 
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError, UsageError
+from handeye_hal.errors import ConfigError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
@@ -54,8 +54,7 @@ class ProportionalJointController(Controller):
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         if observation.joints is None:
-            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
-                             "controller requires")
+            raise unobserved("joint state", "robot")
         limits = self.rig.joint_limits
         if limits is None:
             raise ConfigError("the rig describes no joint limits")

@@ -46,7 +46,7 @@ from handeye_controllers.learning.storage import (
 )
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
-from handeye_hal.errors import ConfigError, UsageError
+from handeye_hal.errors import ConfigError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
@@ -217,11 +217,9 @@ class EyeInHandController(Controller, LearnedState):
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         if observation.joints is None:
-            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
-                             "controller requires")
+            raise unobserved("joint state", "robot")
         if observation.frame is None:
-            raise UsageError("the observation holds no camera frame: the rig lacks the camera this"
-                             " controller requires")
+            raise unobserved("camera frame", "camera")
         frame, joints = observation.frame, observation.joints
         goal = np.r_[reference["goal_position"], reference["goal_area"]]
         if not self._frames.take(joints, frame):  # act on frames exposed at rest only

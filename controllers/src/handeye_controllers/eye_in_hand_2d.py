@@ -23,7 +23,7 @@ from handeye_controllers.learning.memory import FifoMemory
 from handeye_controllers.learning.network import Network
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError, UsageError
+from handeye_hal.errors import ConfigError, UsageError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
@@ -113,11 +113,9 @@ class EyeInHand2DController(Controller):
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         if observation.joints is None:
-            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
-                             "controller requires")
+            raise unobserved("joint state", "robot")
         if observation.frame is None:
-            raise UsageError("the observation holds no camera frame: the rig lacks the camera this"
-                             " controller requires")
+            raise unobserved("camera frame", "camera")
         if self._learner is None:
             raise UsageError("EyeInHand2DController: no learner yet: call reset() before step()")
         frame = observation.frame

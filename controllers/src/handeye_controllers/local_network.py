@@ -48,7 +48,7 @@ from handeye_controllers.local_network_joint import (
 from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
-from handeye_hal.errors import ConfigError, UsageError
+from handeye_hal.errors import ConfigError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Pascals, RadiansPerSecond, RadiansPerSecond2, Seconds
@@ -225,11 +225,9 @@ class LocalNetworkController(Controller, LearnedState):
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         if observation.joints is None:
-            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
-                             "controller requires")
+            raise unobserved("joint state", "robot")
         if observation.pressures is None:
-            raise UsageError("the observation holds no pressures: the rig lacks the valves this "
-                             "controller requires")
+            raise unobserved("pressures", "valves")
         t = observation.t
         dt = self.rig.control_period
         self._t0 = t if self._t0 is None else self._t0

@@ -20,7 +20,7 @@ import numpy as np
 
 from handeye_controllers.pressure_pairs import PressurePairs
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError, UsageError
+from handeye_hal.errors import ConfigError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Pascals, RadiansPerSecond, Seconds
@@ -97,8 +97,7 @@ class PIDPressureController(Controller):
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         if observation.joints is None:
-            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
-                             "controller requires")
+            raise unobserved("joint state", "robot")
         q = observation.joints.q
         dt = self.rig.control_period
         q_ref = q if reference.q is None else reference.q

@@ -45,7 +45,7 @@ from handeye_controllers.tracking.release import ReleaseRule
 from handeye_controllers.tracking.signals import tracking_signals, tracking_values
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError, UsageError
+from handeye_hal.errors import ConfigError, UsageError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Attention,
@@ -144,11 +144,9 @@ class KalmanTrackingController(Controller):
     # -- the state machine ----------------------------------------------------------------
     def step(self, observation: Observation, reference: Reference) -> Command:
         if observation.joints is None:
-            raise UsageError("the observation holds no joint state: the rig lacks the robot "
-                             "this controller requires")
+            raise unobserved("joint state", "robot")
         if observation.frame is None:
-            raise UsageError("the observation holds no camera frame: the rig lacks the camera "
-                             "this controller requires")
+            raise unobserved("camera frame", "camera")
         self.validation_estimate, self.rt_learned_now = None, None
         if self.trials is not None:
             self.trials.ended = None
@@ -169,9 +167,9 @@ class KalmanTrackingController(Controller):
     def _visit(self, observation: Observation) -> Command:
         joints, frame = observation.joints, observation.frame
         if joints is None:
-            raise UsageError("the observation holds no joint state")
+            raise unobserved("joint state", "robot")
         if frame is None:
-            raise UsageError("the observation holds no camera frame")
+            raise unobserved("camera frame", "camera")
         goal = self.visits.next_goal()
         if goal is not None:
             return Command(joints=self._set_point(joints.q, goal))
@@ -235,7 +233,7 @@ class KalmanTrackingController(Controller):
             raise UsageError("kalman-tracking tracks without a pursuit state (a bug of its "
                              "phases)")
         if frame is None:
-            raise UsageError("the observation holds no camera frame")
+            raise unobserved("camera frame", "camera")
         error = None
         if frame.sequence != self._sequence:
             self._sequence = frame.sequence
@@ -253,8 +251,7 @@ class KalmanTrackingController(Controller):
     def _new_frame(self, observation: Observation, joints: JointState,
                    pursuit: PursuitState) -> float:
         if observation.frame is None:
-            raise UsageError("the observation holds no camera frame: the rig lacks the camera "
-                             "this controller requires")
+            raise unobserved("camera frame", "camera")
         hand = joints.q[:2]
         z = pursuit.measure(Seen.of(observation.features[self.target]))
         passed = z is not None and self.detector is not None and self.detector.passed(z)

@@ -48,7 +48,7 @@ from handeye_controllers.ttc.criterion import VisualInterpolator, criterionator,
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.description import RigDescription
-from handeye_hal.errors import ConfigError, UsageError
+from handeye_hal.errors import ConfigError, UsageError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, CommandMode, JointCommand, Observation, Reference
 
@@ -195,8 +195,7 @@ class TimeToContactController(Controller, LearnedState):
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         if observation.joints is None:
-            raise UsageError("the observation holds no joint state: the rig lacks the robot this "
-                             "controller requires")
+            raise unobserved("joint state", "robot")
         if self._learner is None:
             raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
         remaining_s = float(reference["remaining"])
