@@ -41,9 +41,12 @@ def export_mcap(directory: str | Path, out: str | Path | None = None) -> Path:
         raise ConfigError(f"{str(path)!r} exists; remove it or give --out")
     log = load_log(directory)
     try:
-        period = float(load_scenario(config).period)
+        scenario = load_scenario(config)
+        period = float(scenario.period)
+        lockstep = all(bool(d.params.get("lockstep", True)) for d in scenario.drivers)
     except ConfigError:  # a config.toml that no longer loads: the log's own spacing
         period = float(np.median(np.diff(log["t"]))) if log.rows > 1 else 0.0
+        lockstep = True
     frames = can_messages(directory / "can.log")  # a garbled trace fails before writing
     metadata = {}
     for name in ("metrics", "manifest"):
@@ -62,7 +65,7 @@ def export_mcap(directory: str | Path, out: str | Path | None = None) -> Path:
         for row in range(log.rows):
             values = {s.name: log[s.name][row] for s in log.signals}
             mcap.append(float(log["t"][row]), values)
-        mcap.add_can(frames, period)
+        mcap.add_can(frames, period, lockstep)
         mcap.finish(metadata)
     except BaseException:
         path.unlink(missing_ok=True)  # no partial file in the way of the next try

@@ -135,13 +135,14 @@ class McapLog:
         self.append(tick.t, tick.values, tick.observation.frame,
                     self._poses() if self._poses is not None else None)
 
-    def add_can(self, frames: Iterable[tuple[float, int, bool, bytes]], period: float
-                ) -> int:
+    def add_can(self, frames: Iterable[tuple[float, int, bool, bytes]], period: float,
+                lockstep: bool = True) -> int:
         """CAN frames (wall timestamp, id, extended, data) on the run's simulated time
-        (:func:`can_sim_times`, ``period`` the control period [s]); returns how many."""
+        (:func:`can_sim_times`, ``period`` the control period [s]; through the SYNCs of a
+        lock-step run, else the wall time since the first frame); returns how many."""
         frames = list(frames)
-        times = can_sim_times([f[0] for f in frames],
-                              [f[0] for f in frames if f[1] == 0x080 and not f[3]], period)
+        syncs = [f[0] for f in frames if f[1] == 0x080 and not f[2]] if lockstep else []
+        times = can_sim_times([f[0] for f in frames], syncs, period)
         rows = [[t, stamp, arbitration_id, extended, data.hex()]
                 for t, (stamp, arbitration_id, extended, data) in zip(times, frames,
                                                                        strict=True)]

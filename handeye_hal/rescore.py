@@ -10,7 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 
 from handeye_hal.errors import ConfigError
-from handeye_hal.products import score, write_products
+from handeye_hal.plotting import plot_standard
+from handeye_hal.products import score, write_metrics, write_products
 from handeye_hal.recording import load_log
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.rig import construct
@@ -29,7 +30,7 @@ def rescore(directory: str | Path, *, write: bool = True, plots: bool = False,
         Replace ``metrics.json`` with them, and the task's data files (``data/``)
         (:func:`~handeye_hal.products.write_products`, as the run did).
     plots : bool
-        With ``write``, draw ``plots/`` again as well.
+        Draw ``plots/`` again as well (also without ``write``).
 
     Raises
     ------
@@ -47,5 +48,9 @@ def rescore(directory: str | Path, *, write: bool = True, plots: bool = False,
     log = load_log(directory)
     metrics = score(task, log) if log.rows else {}
     if write:
+        write_metrics(directory, metrics)  # raises: the command must not pass on a stale file
         write_products(task, log, directory, scenario.name, metrics, plots=plots)
+    elif plots and log.rows > 1:
+        plot_standard(log, directory / "plots", scenario.name)
+        task.plot(log, directory / "plots")
     return metrics

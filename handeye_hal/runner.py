@@ -176,15 +176,19 @@ def run_scenario(
                 if rig is not None:
                     rig.close()
                 if mcap is not None:
-                    finish_mcap(mcap, directory, metrics, status, scenario.period)
+                    lockstep = all(bool(getattr(d, "lockstep", True))
+                                   for d in (rig.drivers if rig is not None else []))
+                    finish_mcap(mcap, directory, metrics, status, scenario.period, lockstep)
                 ticks = recorder.rows
-                recorder.close(status, ticks=ticks, sim_time=ticks * scenario.period,
-                               overruns=clock.overruns, realtime=realtime, error=error,
-                               metrics=metrics,
-                               tick_time=_tick_time(session.tick_times if session else []),
-                               **({"stop_signal": signal.Signals(stopped_by).name}
-                                  if stopped_by is not None else {}))
-                run_log.close()
+                try:
+                    recorder.close(status, ticks=ticks, sim_time=ticks * scenario.period,
+                                   overruns=clock.overruns, realtime=realtime, error=error,
+                                   metrics=metrics,
+                                   tick_time=_tick_time(session.tick_times if session else []),
+                                   **({"stop_signal": signal.Signals(stopped_by).name}
+                                      if stopped_by is not None else {}))
+                finally:
+                    run_log.close()
     return RunResult(directory, status, metrics, ticks, ticks * scenario.period,
                      recorder.wall_time, clock.overruns, stopped_by)
 
@@ -209,12 +213,12 @@ def _stopped(exc: BaseException, rows: int) -> str:
 
 
 def finish_mcap(mcap: McapLog, directory: Path, metrics: dict[str, float], status: str,
-                period: float) -> None:
+                period: float, lockstep: bool = True) -> None:
     """The CAN trace's frames, the metrics and the status into ``run.mcap``, then its
     summary; never raises (the log matters more)."""
     try:
         try:
-            mcap.add_can(can_messages(directory / "can.log"), period)
+            mcap.add_can(can_messages(directory / "can.log"), period, lockstep)
         finally:  # the file gets its metrics and summary even without the CAN trace
             mcap.finish({"metrics": metrics, "manifest": {"status": status}})
     except Exception as exc:

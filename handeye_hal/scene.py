@@ -100,12 +100,12 @@ def require_scene(task: str, plant: Plant | None, *capabilities: Any) -> Any:
         raise ConfigError(f"task {task} directs a simulated scene "
                           f"({', '.join(_NAMES[c] for c in capabilities)}) but the rig has "
                           "no plant; choose a plant that offers it")
-    have = offered(plant)
+    have = sorted(n for n, protocol in CAPABILITIES.items() if scene_as(plant, protocol))
     missing = [_NAMES[c] for c in capabilities if scene_as(plant, c) is None]
     if missing:
         raise ConfigError(f"task {task} needs the scene capabilities {', '.join(missing)}, "
                           f"but plant {type(plant).__name__} offers "
-                          f"{', '.join(sorted(have)) or 'none'}")
+                          f"{', '.join(have) or 'none'}")
     return plant
 
 

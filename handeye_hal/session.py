@@ -117,7 +117,7 @@ class Session:
         self.clock = clock
         self.signals: tuple[Signal, ...] = declared_signals(rig, bool(self.events))
         self.tick_times: list[float] = []
-        """Each tick's wall time from its start to the clock's wait [s]."""
+        """Each tick's wall time from its start to the clock's wait [s], this episode."""
         self._published = _published(rig)
         self._fields = rig.task.reference_fields()
         self._index, self._applied = 0, 0
@@ -145,6 +145,7 @@ class Session:
         reset_rig(self.rig, seed)
         self._fields = self.rig.task.reference_fields()
         self._index, self._applied = 0, 0
+        self.tick_times.clear()
         self._attention = {}
         self._pending = None
 

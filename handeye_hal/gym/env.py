@@ -98,8 +98,9 @@ class HandeyeEnv(gym.Env[dict[str, np.ndarray], np.ndarray], EzPickle):
                                                 dict[str, Any]]:
         if self._tick is None:
             raise gym.error.ResetNeeded("call reset() before step()")
-        record = self.session.finish(self.actions.command(action))
-        self._tick = None
+        command = self.actions.command(action)  # a bad action: refused, the tick still open
+        self._tick = None  # a failed finish needs a reset(), as Gymnasium says
+        record = self.session.finish(command)
         reward = float(self.rig.task.reward(record.observation, record.reference,
                                             record.truth))
         terminated = self.session.finished

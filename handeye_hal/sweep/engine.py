@@ -192,12 +192,13 @@ def run_sweep(spec: SweepSpec, connect: Callable[[], contextlib.AbstractContextM
         else:
             pending.append(i)
     if pending:
+        started = time.time()
         try:
             with connect() as client:
                 _run_pending(spec, points, pending, rows, client, progress, on_result)
         except (KeyboardInterrupt, Terminated) as exc:
             for i in pending:  # what each point that did not report got to
-                rows.setdefault(i, _unreported(runs / points[i].name))
+                rows.setdefault(i, _unreported(runs / points[i].name, started))
             raise SweepStopped([(point, rows[i]) for i, point in enumerate(points)],
                                signal.SIGINT if isinstance(exc, KeyboardInterrupt)
                                else exc.signum) from exc
@@ -214,9 +215,12 @@ class SweepStopped(Exception):
         self.results, self.signum = results, signum
 
 
-def _unreported(directory: Path) -> dict[str, Any]:
-    """The row of a point that did not report: from its manifest, if it started."""
+def _unreported(directory: Path, since: float) -> dict[str, Any]:
+    """The row of a point that did not report: from its manifest, if it started in this
+    invocation (after ``since``, a wall-clock time [s]; an earlier attempt's is no news)."""
     try:
+        if (directory / "manifest.json").stat().st_mtime < since:
+            return {"status": "not run", "error": "", "metrics": {}}
         manifest = json.loads((directory / "manifest.json").read_text())
         status = str(manifest.get("status", "not run"))
     except (OSError, ValueError, AttributeError):

@@ -22,6 +22,7 @@ not run again.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import hashlib
 import itertools
@@ -138,7 +139,10 @@ def _name(values: Mapping[str, Any], seed: int, digest: str) -> str:
 def _seeds(raw: Any) -> tuple[int, ...]:
     if isinstance(raw, (list, tuple)) and raw and all(
             isinstance(s, int) and not isinstance(s, bool) and 0 <= s < 2**63 for s in raw):
-        duplicates = sorted({s for s in raw if list(raw).count(s) > 1})
+        if len(raw) > MAX_POINTS:
+            raise ConfigError(f"{len(raw)} seeds; at most {MAX_POINTS} points in one sweep: "
+                              "split it", path="seeds")
+        duplicates = sorted(s for s, n in collections.Counter(raw).items() if n > 1)
         if duplicates:
             raise ConfigError(f"seeds {duplicates} are given twice: each seed is one run; "
                               "list each once", path="seeds")
@@ -193,8 +197,8 @@ def load_sweep(path: str | Path, *, out: str | Path | None = None,
         if not isinstance(values, list) or not values:
             raise ConfigError(f"expected a non-empty list of values, got {values!r}",
                               path=f"grid.{key}")
-        spelled = [_toml_value(v) for v in values]
-        twice = sorted({v for v in spelled if spelled.count(v) > 1})
+        twice = sorted(v for v, n in collections.Counter(_toml_value(v) for v in values).items()
+                       if n > 1)
         if twice:
             raise ConfigError(f"values {', '.join(twice)} are given twice: each value is one "
                               "point; list each once", path=f"grid.{key}")

@@ -86,14 +86,16 @@ class PlantBinding:
         self.plant.step(period)
         return clamped_now
 
-    def read_back(self, nodes: list[Node]) -> Iterator[tuple[Node, bytes, bytes]]:
-        """(node, TPDO1, TPDO2) of every operational node: the actual pressures with the
-        status word, and the position value."""
+    def read_back(self, nodes: list[Node], operational_only: bool = True
+                  ) -> Iterator[tuple[Node, bytes, bytes]]:
+        """(node, TPDO1, TPDO2) of every operational node (every node, with
+        ``operational_only`` False): the actual pressures with the status word, and the
+        position value; the nodes' 0x6381 and 0x6004 are set to them."""
         per = self.per_unit
         pressures = self.valves.read_pressures().p
         angles = self.robot.read_state().q if self.robot is not None else None
         for node in nodes:
-            if node.nmt != "operational":
+            if operational_only and node.nmt != "operational":
                 continue
             j = node.joint
             actual = [od.pascal_to_counts(pressures[per * j + k], self.supply)

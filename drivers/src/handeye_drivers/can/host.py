@@ -138,12 +138,13 @@ class CanEncoders(Robot):
 
 
 def _check_node_ids(node_ids: tuple[int, ...]) -> None:
-    """CANopen node IDs: distinct whole numbers 1-127 (0 addresses every node in NMT)."""
+    """CANopen node IDs: distinct whole numbers 1-126 (0 addresses every node in NMT, 127
+    is the host's own, whose heartbeat the units watch)."""
     if not node_ids or len(set(node_ids)) != len(node_ids) or not all(
-            isinstance(n, int) and not isinstance(n, bool) and 1 <= n <= 127
+            isinstance(n, int) and not isinstance(n, bool) and 1 <= n < od.MASTER_NODE_ID
             for n in node_ids):
-        raise ConfigError(f"expected distinct CANopen node IDs in 1..127, got "
-                          f"{list(node_ids)}", path="node_ids")
+        raise ConfigError(f"expected distinct CANopen node IDs in 1..126 (127 is the host's), "
+                          f"got {list(node_ids)}", path="node_ids")
 
 
 def _joints(node_ids: tuple[int, ...], joint_names: tuple[str, ...]) -> tuple[str, ...]:

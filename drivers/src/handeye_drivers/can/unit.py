@@ -63,10 +63,10 @@ class ServoValveUnits:
         self.binding = PlantBinding(plant)
         n = self.binding.units
         node_ids = node_ids or list(range(1, n + 1))
-        if len(node_ids) != n or len(set(node_ids)) != n or not all(1 <= i <= 127
-                                                                    for i in node_ids):
-            raise DeviceInitializationError(f"expected {n} distinct node IDs in 1..127, got "
-                                            f"{node_ids}")
+        if len(node_ids) != n or len(set(node_ids)) != n or not all(
+                1 <= i < od.MASTER_NODE_ID for i in node_ids):
+            raise DeviceInitializationError(f"expected {n} distinct node IDs in 1..126 (127 is "
+                                            f"the host's), got {node_ids}")
         self.bus = bus
         self.lockstep = lockstep
         self.reset_seed = reset_seed
@@ -298,16 +298,19 @@ class ServoValveUnits:
             self._send(od.TPDO2_BASE + node.node_id, tpdo2)
 
     def _orphaned(self, now: float) -> bool:
-        """The master's heartbeat was lost: nobody drives the plant's time by SYNC."""
+        """The master's heartbeat was lost and a node is in FAULT: nobody drives the
+        plant's time by SYNC, and the safe state has to be reached (after a normal end,
+        with every node DISABLED, the plant waits for the next master as it was)."""
         if self._master_seen is None:
             return False
         timeout = self.nodes[self._first_id].master[1]
-        return bool(timeout) and now - self._master_seen > timeout
+        return bool(timeout) and now - self._master_seen > timeout and any(
+            node.state == State.FAULT for node in self.nodes.values())
 
     def _refresh_actual_values(self) -> None:
         """The actual values (0x6381, 0x6004) as the plant is now, for SDO readers, without
         sending TPDOs (those answer SYNCs)."""
-        for _ in self.binding.read_back(list(self.nodes.values())):
+        for _ in self.binding.read_back(list(self.nodes.values()), operational_only=False):
             pass
 
     def _check_master(self, now: float) -> None:
