@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -59,17 +60,28 @@ def through_fmu(fmu: Path, table: np.ndarray, duration: float,
     return time.perf_counter() - start, float(result["j2.theta"][-1])
 
 
-def in_child(fmu: Path, duration: float, output: str) -> tuple[float, float]:
+CHILD_ATTEMPTS = 3
+
+
+def in_child(fmu: Path, duration: float, output: str, crashes: list[str]) -> tuple[float, float]:
     """:func:`through_fmu` in a fresh interpreter. Several pythonfmu instances in one
     process, followed by an exudyn plant, corrupted the heap at interpreter exit here
     (pythonfmu 0.7 releases interpreter objects it does not own, issue #228): one FMU run
-    per process, as a command-line fmpy user has it."""
-    result = subprocess.run([sys.executable, __file__, "--child", str(fmu), str(duration),
-                             output], capture_output=True, text=True, check=False)
-    if result.returncode != 0:
-        raise SystemExit(f"the FMU run failed ({result.returncode}): {result.stderr[-2000:]}")
-    wall, theta = json.loads(result.stdout.strip().splitlines()[-1])
-    return float(wall), float(theta)
+    per process, as a command-line fmpy user has it. The child leaves without finalising
+    its interpreter; a child that still dies by a signal (once in 30-odd CI runs: glibc's
+    "corrupted double-linked list", not reproduced in 130 runs here) is run again, at most
+    ``CHILD_ATTEMPTS`` times, and each crash is appended to ``crashes`` and reported."""
+    for _ in range(CHILD_ATTEMPTS):
+        result = subprocess.run([sys.executable, "-X", "faulthandler", __file__, "--child",
+                                 str(fmu), str(duration), output],
+                                capture_output=True, text=True, check=False)
+        if result.returncode == 0:
+            wall, theta = json.loads(result.stdout.strip().splitlines()[-1])
+            return float(wall), float(theta)
+        if result.returncode > 0:  # an error of ours or fmpy's, not a crash: never retried
+            break
+        crashes.append(f"signal {-result.returncode}: {result.stderr.strip()[-300:]}")
+    raise SystemExit(f"the FMU run failed ({result.returncode}): {result.stderr[-2000:]}")
 
 
 def main() -> None:
@@ -83,13 +95,15 @@ def main() -> None:
         fmu, seconds, output = args.child
         wall, theta = through_fmu(Path(fmu), programme(float(seconds)), float(seconds),
                                   None if output == "all" else [output])
-        print(json.dumps([wall, theta]))
-        return
+        print(json.dumps([wall, theta]), flush=True)
+        os._exit(0)  # skip interpreter finalisation, where pythonfmu 0.7 frees what it does not own
     duration, repeats = (2.0, 1) if args.short else (60.0, 3)
     table = programme(duration)
     with tempfile.TemporaryDirectory() as work:  # best of ``repeats``, interleaved
         fmu = export_fmu(joints=1, output=Path(work) / "SoftArm.fmu")
-        runs = [(in_child(fmu, duration, "all"), in_child(fmu, duration, "j2.theta"),
+        crashes: list[str] = []
+        runs = [(in_child(fmu, duration, "all", crashes),
+                 in_child(fmu, duration, "j2.theta", crashes),
                  in_process(table)) for _ in range(repeats)]
     (fmu_wall, fmu_theta), (one_wall, one_theta), (base_wall, base_theta) = (
         min(run[k] for run in runs) for k in range(3))
@@ -99,7 +113,8 @@ def main() -> None:
     figures = {"simulated_s": duration, "in_process_wall_s": round(base_wall, 3),
                "fmu_wall_s": round(fmu_wall, 3), "ratio": round(fmu_wall / base_wall, 2),
                "fmu_one_output_wall_s": round(one_wall, 3),
-               "ratio_one_output": round(one_wall / base_wall, 2)}
+               "ratio_one_output": round(one_wall / base_wall, 2),
+               "fmu_child_crashes": len(crashes)}
     if args.json:
         print(json.dumps(figures, indent=2))
         return
@@ -109,6 +124,8 @@ def main() -> None:
           f"ratio {fmu_wall / base_wall:.2f}x (every output recorded)")
     print(f"  {'':26}through fmpy {one_wall:7.3f} s   ratio {one_wall / base_wall:.2f}x "
           "(j2.theta recorded)")
+    for crash in crashes:
+        print(f"  an FMU child crashed and was run again ({crash})")
 
 
 if __name__ == "__main__":
