@@ -296,9 +296,9 @@ def eye_in_hand(plant, **params):
 def test_null_samples_initialise_the_hypercube():
     plant = OscarPlant()
     with_null = eye_in_hand(plant, null_samples=True)
-    x, y = with_null._learners[0].memory.arrays()
+    x, y = with_null.bank.learners[0].memory.arrays()
     assert len(x) > 20 and np.all(x[:, :3] == 0) and np.all(y == 0)
-    assert len(eye_in_hand(plant, null_samples=False)._learners[0].memory) == 0
+    assert len(eye_in_hand(plant, null_samples=False).bank.learners[0].memory) == 0
     plant.close()
 
 
@@ -312,7 +312,7 @@ def test_different_seeds_give_different_initial_weights():
     for seed in (1, 1, 2):
         controller = EyeInHandController(rig)
         controller.reset(np.random.default_rng(seed))
-        weights.append(controller._learners[0].published)
+        weights.append(controller.bank.learners[0].published)
     np.testing.assert_array_equal(weights[0], weights[1])
     assert not np.array_equal(weights[0], weights[2])
     plant.close()
@@ -348,13 +348,13 @@ def test_every_pair_of_rests_of_an_approach_is_a_learning_sample():
         controller = eye_in_hand(plant, null_samples=False, exploration=0.02,
                                  combine_moves=combine, granularity=(10000,), tolerance=0.1)
         # an untrained network's moves could lose the object: small random moves instead
-        controller._learners[0].set_weights(np.zeros(controller.network.n_weights))
+        controller.bank.learners[0].set_weights(np.zeros(controller.network.n_weights))
         rests = [plant.trajectory.q.copy()]
         for _ in range(3):
             approach(controller, plant, 1)
             rests.append(plant.trajectory.q.copy())
         approach(controller, plant, 1)  # sees where the third move ended
-        _, y = controller._learners[0].memory.arrays()
+        _, y = controller.bank.learners[0].memory.arrays()
         plant.close()
         return rests, y * STEP_SCALE
 
@@ -372,21 +372,22 @@ def test_the_learned_state_round_trips_and_rebins_into_coarser_bins(tmp_path):
     plant.place_object(0.8, 0.0)
     plant.place_robot(inverse_kinematics([0.85, 0.05, 0.45]))
     trained = eye_in_hand(plant, exploration=0.02, tolerance=0.1)
-    trained._learners[0].set_weights(np.zeros(trained.network.n_weights))
+    trained.bank.learners[0].set_weights(np.zeros(trained.network.n_weights))
     approach(trained, plant, 4)
     trained.save_learned(tmp_path / "learned")
-    x, y, quality = trained._learners[0].memory.contents()
+    x, y, quality = trained.bank.learners[0].memory.contents()
 
     same = eye_in_hand(plant)
     same.load_learned(tmp_path / "learned")
-    np.testing.assert_array_equal(same._learners[0].published, trained._learners[0].published)
-    x2, y2, quality2 = same._learners[0].memory.contents()
+    np.testing.assert_array_equal(same.bank.learners[0].published,
+                                  trained.bank.learners[0].published)
+    x2, y2, quality2 = same.bank.learners[0].memory.contents()
     assert sorted(map(tuple, np.hstack([x2, y2]))) == sorted(map(tuple, np.hstack([x, y])))
     assert sorted(quality2) == sorted(quality)
 
     coarse = eye_in_hand(plant, granularity=(2,))
     coarse.load_learned(tmp_path / "learned")
-    memory = coarse._learners[0].memory
+    memory = coarse.bank.learners[0].memory
     cells = {memory.cell(row) for row in x}
     assert len(memory) == len(cells) < len(x)  # one sample per coarse cell
     with pytest.raises(ConfigError, match="hidden"):
@@ -434,7 +435,7 @@ def test_old_samples_age_out_when_asked():
     plant = OscarPlant()
     ageing = eye_in_hand(plant, max_age=30)  # forgets after 30 newer offers
     seeded = eye_in_hand(plant)
-    assert len(ageing._learners[0].memory) < len(seeded._learners[0].memory)  # > 30 seeds
+    assert len(ageing.bank.learners[0].memory) < len(seeded.bank.learners[0].memory)  # > 30 seeds
     with pytest.raises(ConfigError, match="max_age"):
         eye_in_hand(plant, max_age=-1)
     plant.close()

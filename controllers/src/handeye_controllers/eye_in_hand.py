@@ -35,18 +35,13 @@ from typing import Literal
 import numpy as np
 
 from handeye_controllers.camera_input import BLOB_FEATURES, FrameAfterRest, Seen
-from handeye_controllers.learning.learner import LEARNERS, Learner, best_learner
-from handeye_controllers.learning.memory import FifoMemory, HypercubeBins
+from handeye_controllers.learning.bank import BANK_LAYOUT, LearnerBank
+from handeye_controllers.learning.memory import HypercubeBins
 from handeye_controllers.learning.network import Network
-from handeye_controllers.learning.storage import (
-    expect,
-    expect_controller,
-    load_arrays,
-    save_arrays,
-)
+from handeye_controllers.learning.storage import expect_controller, load_arrays, save_arrays
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
-from handeye_hal.errors import ConfigError, unobserved
+from handeye_hal.errors import ConfigError, UsageError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
@@ -168,15 +163,13 @@ class EyeInHandController(Controller, LearnedState):
         self.exploration = exploration
         self.exploration_samples = exploration_samples
         self.max_step = max_step
-        self._learners: list[Learner] = []
+        self._bank: LearnerBank | None = None
         self._moves = 0
 
     def reset(self, rng: np.random.Generator) -> None:
         """Forget the approach; the first reset also draws the initial weights."""
         self._rng = rng
-        if not self._learners:
-            weights = self.network.initial_weights(rng, scale=0.3)
-            kind = LEARNERS[self.learning]
+        if self._bank is None:
             # the bins span the inputs' expected values (thesis 4.2.2): ±1 for the image
             # error, the joint ranges for θ2 and θ3
             limits = self.rig.joint_limits
@@ -184,12 +177,12 @@ class EyeInHandController(Controller, LearnedState):
                 raise ConfigError("the rig describes no joint limits")
             low = [-1.0, -1.0, -1.0, limits.lower[1], limits.lower[2]]
             high = [1.0, 1.0, 1.0, limits.upper[1], limits.upper[2]]
-            for cells in self.granularity:
-                memory = HypercubeBins(low, high, cells, n_outputs=3, replace="better",
-                                       max_age=self.max_age)
-                self._learners.append(kind(self.network, memory, weights, method="cg",
-                                           evaluations_per_round=self.evaluations))
-            self._recent = FifoMemory(5, 3, capacity=50)
+            memories = [HypercubeBins(low, high, cells, n_outputs=3, replace="better",
+                                      max_age=self.max_age) for cells in self.granularity]
+            self._bank = LearnerBank(self.network, memories,
+                                     self.network.initial_weights(rng, scale=0.3),
+                                     learning=self.learning, method="cg",
+                                     evaluations_per_round=self.evaluations)
             if self.null_samples:
                 self._seed_null_samples()
         self._pending: FloatArray | None = None  # the last move's set-point
@@ -246,11 +239,11 @@ class EyeInHandController(Controller, LearnedState):
             if self.null_samples:
                 self._add(np.array([0.0, 0.0, 0.0, theta[1], theta[2]]), np.zeros(3), 0.0)
             return Command()
-        learner = best_learner(self._learners, *self._recent.arrays()) \
-            if len(self._learners) > 1 else self._learners[0]
+        bank = self.bank
+        learner = bank.select()
         x = self._inputs(self._error(blob, goal), theta)
-        learner.update()  # an inline learner trains here, in the tick
-        delta = self.network.forward(learner.weights(), x[None, :])[0] * STEP_SCALE
+        bank.train()  # an inline learner trains here, in the tick
+        delta = self.network.forward(bank.weights(), x[None, :])[0] * STEP_SCALE
         samples = len(learner.memory)
         if self.exploration:
             fade = math.exp(-samples / self.exploration_samples)
@@ -277,9 +270,11 @@ class EyeInHandController(Controller, LearnedState):
 
     def _seed_null_samples(self) -> None:
         """One null-sample at the centre of every (θ2, θ3) bin (the bins span the joints)."""
-        for learner in self._learners:
+        bank = self.bank
+        for learner in bank.learners:
             memory = learner.memory
-            assert isinstance(memory, HypercubeBins)
+            if not isinstance(memory, HypercubeBins):
+                raise UsageError("null-samples are seeded into hypercube bins only")
             axes = []
             for k in (3, 4):  # the bins of θ2 and θ3
                 cells = memory.granularity[k]
@@ -290,29 +285,30 @@ class EyeInHandController(Controller, LearnedState):
                     learner.add(np.array([0.0, 0.0, 0.0, theta2, theta3]), np.zeros(3), 0.0)
 
     def _add(self, x: FloatArray, y: FloatArray, quality: float) -> None:
-        for learner in self._learners:
-            learner.add(x, y, quality)
-        self._recent.add(x, y)
+        self.bank.add(x, y, quality)
+
+    @property
+    def bank(self) -> LearnerBank:
+        """The controller's learners (made by the first :meth:`reset`)."""
+        if self._bank is None:
+            raise UsageError("EyeInHandController: no learners yet: call reset() before step()")
+        return self._bank
 
     def signals(self) -> tuple[Signal, ...]:
         return (Signal("moves", "1", "moves sent so far"),
                 Signal("samples", "1", "samples in the first learner's bins"))
 
     def diagnostics(self) -> dict[str, float]:
-        return {"moves": float(self._moves), "samples": float(len(self._learners[0].memory))}
+        return {"moves": float(self._moves),
+                "samples": float(len(self.bank.learners[0].memory))}
 
     # -- learned state ----------------------------------------------------------------------
     def save_learned(self, directory: Path) -> None:
         """Weights, samples and their qualities of every learner (``state.json``/``.npz``)."""
-        arrays: dict[str, FloatArray] = {}
-        for k, learner in enumerate(self._learners):
-            assert isinstance(learner.memory, HypercubeBins)
-            arrays[f"l{k}.weights"] = learner.published
-            x, y, quality = learner.memory.contents()
-            arrays[f"l{k}.x"], arrays[f"l{k}.y"], arrays[f"l{k}.quality"] = x, y, quality
         save_arrays(Path(directory), {
-            "controller": "eye-in-hand", "hidden": self.network.n_hidden,
-            "granularity": list(self.granularity), "null_samples": self.null_samples}, arrays)
+            "controller": "eye-in-hand", "layout": BANK_LAYOUT, "hidden": self.network.n_hidden,
+            "granularity": list(self.granularity), "null_samples": self.null_samples},
+            self.bank.arrays())
 
     def load_learned(self, directory: Path) -> None:
         """Start from a saved state, also with other bins.
@@ -320,29 +316,14 @@ class EyeInHandController(Controller, LearnedState):
         With as many learners as were saved, learner k gets saved learner k's weights and
         samples; a state of one learner seeds every learner. Samples are offered to the
         bins again, so a coarser hypercube keeps one per cell (perfect ones first): the
-        thesis's relearning with "a hypercube of reduced size" after 800 goals.
+        thesis's relearning with "a hypercube of reduced size" after 800 goals. States
+        saved before the learner bank have the same arrays and load as they are.
         """
         description, arrays = load_arrays(Path(directory))
-        saved = len(description.get("granularity", []))
         expect_controller(description, "eye-in-hand", self.network.n_hidden, directory)
-        if saved not in (1, len(self._learners)):
-            raise ConfigError(f"learned state in {directory} has {saved} learners; this "
-                              f"controller has {len(self._learners)} (give as many, or "
-                              "load a state of one learner)")
-        where = f"learned state in {str(directory)!r}"
-        checked = []
-        for k in range(len(self._learners)):  # all checked before anything changes
-            source = k if saved == len(self._learners) else 0
-            x = expect(arrays, f"l{source}.x", (None, 5), where)
-            checked.append((expect(arrays, f"l{source}.weights",
-                                   (self.network.n_weights,), where),
-                            x, expect(arrays, f"l{source}.y", (len(x), 3), where),
-                            expect(arrays, f"l{source}.quality", (len(x),), where)))
-        for learner, (weights, xs, ys, qualities) in zip(self._learners, checked, strict=True):
-            learner.set_weights(weights)
-            for x, y, quality in zip(xs, ys, qualities, strict=True):
-                learner.add(x, y, float(quality))
+        bank = self.bank
+        bank.restore(bank.read_state(arrays, f"learned state in {str(directory)!r}"))
 
     def close(self) -> None:
-        for learner in self._learners:
-            learner.close()
+        if self._bank is not None:
+            self._bank.close()

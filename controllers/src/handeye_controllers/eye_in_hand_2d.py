@@ -7,22 +7,25 @@ a 100-sample short-term memory, drives the camera over the object. Every camera 
 a cycle: the newest sample is made from the previous cycle (input adjustment,
 ``x − T·x'`` with T the image rotation by Δθ1), the network gives a new set-point — sent
 while the arm may still be moving — and one learning round is made. Four seed moves
-start the memory.
+start the memory. Its learned state (weights and the memory's samples) is saved and
+loaded like every learning controller's (the learner bank's keys).
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 
 from handeye_controllers.camera_input import BLOB_FEATURES, Seen
 from handeye_controllers.eye_in_hand import rotate
-from handeye_controllers.learning.learner import InlineLearner
+from handeye_controllers.learning.bank import BANK_LAYOUT, LearnerBank
 from handeye_controllers.learning.memory import FifoMemory
 from handeye_controllers.learning.network import Network
+from handeye_controllers.learning.storage import expect_controller, load_arrays, save_arrays
 from handeye_hal.arrays import FloatArray
-from handeye_hal.controller import Controller
+from handeye_hal.controller import Controller, LearnedState
 from handeye_hal.errors import ConfigError, UsageError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
@@ -41,7 +44,7 @@ STEP_SCALE = 0.2
 """Network outputs are Δθ / STEP_SCALE [rad]."""
 
 
-class EyeInHand2DController(Controller):
+class EyeInHand2DController(Controller, LearnedState):
     """ICANN-91 eye-in-hand controller for a robot exposing (θ1, θ3) at constant height.
 
     Parameters
@@ -91,16 +94,15 @@ class EyeInHand2DController(Controller):
         self.evaluations = evaluations_per_cycle
         self.reach_px = tolerance * camera_unit
         self.cycle_time = cycle_time
-        self._learner: InlineLearner | None = None
+        self._bank: LearnerBank | None = None
         self._moves = 0
 
     def reset(self, rng: np.random.Generator) -> None:
         """Forget the trial; the first reset also draws the initial weights."""
-        if self._learner is None:
-            self._learner = InlineLearner(self.network, FifoMemory(3, 2, self.memory_size),
-                                          self.network.initial_weights(rng, 0.3),
-                                          evaluations_per_round=self.evaluations,
-                                          min_samples=2)
+        if self._bank is None:  # trained in the cycle, as in the paper
+            self._bank = LearnerBank(self.network, [FifoMemory(3, 2, self.memory_size)],
+                                     self.network.initial_weights(rng, 0.3), learning="inline",
+                                     evaluations_per_round=self.evaluations, min_samples=2)
         s = self.seed_step
         self._seeds = [np.array(m) for m in ((s, 0.0), (-s, 0.0), (0.0, s), (0.0, -s))]
         self._previous: tuple[FloatArray, Seen] | None = None
@@ -116,8 +118,7 @@ class EyeInHand2DController(Controller):
             raise unobserved("joint state", "robot")
         if observation.frame is None:
             raise unobserved("camera frame", "camera")
-        if self._learner is None:
-            raise UsageError("EyeInHand2DController: no learner yet: call reset() before step()")
+        bank = self.bank
         frame = observation.frame
         if frame.sequence == self._sequence or frame.t < self._last_cycle + self.cycle_time:
             return Command()
@@ -134,15 +135,15 @@ class EyeInHand2DController(Controller):
             if np.any(moved != 0):
                 offset = rotate(np.array([blob.x, blob.y]), -moved[0])
                 adjusted = Seen(True, seen.x - offset[0], seen.y - offset[1], seen.area)
-                self._learner.add(self._inputs(adjusted, before), moved / STEP_SCALE)
+                bank.add(self._inputs(adjusted, before), moved / STEP_SCALE)
         self._previous = (theta.copy(), blob)
         if abs(blob.x) < self.reach_px and abs(blob.y) < self.reach_px:
             return Command()
         if self._seeds:
             delta = self._seeds.pop(0)
         else:
-            self._learner.update()  # an inline learner trains here, in the tick
-            delta = self.network.forward(self._learner.weights(),
+            bank.train()  # one learning round in the cycle
+            delta = self.network.forward(bank.weights(),
                                          self._inputs(blob, theta)[None, :])[0] * STEP_SCALE
         limits = self.rig.joint_limits
         if limits is None:
@@ -156,3 +157,28 @@ class EyeInHand2DController(Controller):
 
     def diagnostics(self) -> dict[str, float]:
         return {"moves": float(self._moves)}
+
+    @property
+    def bank(self) -> LearnerBank:
+        """The controller's learners (made by the first :meth:`reset`)."""
+        if self._bank is None:
+            raise UsageError("EyeInHand2DController: no learner yet: call reset() before step()")
+        return self._bank
+
+    # -- learned state ----------------------------------------------------------------------
+    def save_learned(self, directory: Path) -> None:
+        """Weights and the short-term memory's samples (``state.json``/``.npz``)."""
+        save_arrays(Path(directory), {"controller": "eye-in-hand-2d", "layout": BANK_LAYOUT,
+                                      "hidden": self.network.n_hidden},
+                    self.bank.arrays())
+
+    def load_learned(self, directory: Path) -> None:
+        """Start from a saved state: its weights, its samples in the memory."""
+        bank = self.bank
+        description, arrays = load_arrays(Path(directory))
+        expect_controller(description, "eye-in-hand-2d", self.network.n_hidden, directory)
+        bank.restore(bank.read_state(arrays, f"learned state in {str(directory)!r}"))
+
+    def close(self) -> None:
+        if self._bank is not None:
+            self._bank.close()

@@ -33,8 +33,8 @@ from typing import Literal
 
 import numpy as np
 
+from handeye_controllers.learning.bank import BANK_LAYOUT, LearnerBank
 from handeye_controllers.learning.derivatives import fit_derivatives
-from handeye_controllers.learning.learner import LEARNERS, Learner, best_learner
 from handeye_controllers.learning.memory import HypercubeBins
 from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.storage import load_arrays, save_arrays
@@ -211,17 +211,15 @@ class LocalNetworkController(Controller, LearnedState):
                              "changes": 0.0}
 
     def _new_joint(self, rng: np.random.Generator) -> JointLearning:
-        weights = self.network.initial_weights(rng, scale=0.5)
-        learners: list[Learner] = []
-        for cells, span in zip(self.granularity, self.memory_span, strict=True):
-            memory = HypercubeBins(low=[-1.0] * N_INPUTS, high=[1.0] * N_INPUTS,
-                                   granularity=cells, n_outputs=1, replace=self.replace,
-                                   max_age=span)
-            kind = LEARNERS[self.learning]
-            learners.append(kind(self.network, memory, weights, method=self.method,
-                                 evaluations_per_round=self.evaluations_per_round,
-                                 weight_decay=self.weight_decay))
-        return JointLearning(learners, self.derivative_window, self.sample_half_window)
+        memories = [HypercubeBins(low=[-1.0] * N_INPUTS, high=[1.0] * N_INPUTS,
+                                  granularity=cells, n_outputs=1, replace=self.replace,
+                                  max_age=span)
+                    for cells, span in zip(self.granularity, self.memory_span, strict=True)]
+        bank = LearnerBank(self.network, memories, self.network.initial_weights(rng, scale=0.5),
+                           learning=self.learning, method=self.method,
+                           evaluations_per_round=self.evaluations_per_round,
+                           weight_decay=self.weight_decay)
+        return JointLearning(bank, self.derivative_window, self.sample_half_window)
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         if observation.joints is None:
@@ -252,11 +250,9 @@ class LocalNetworkController(Controller, LearnedState):
             acc = float(ddq_ref[j] + kv * (dq_ref[j] - rate) + kp * (q_ref[j] - theta))
             wanted = self._state(j, 0.0, theta + rate * dt + 0.5 * acc * dt * dt,
                                  rate + acc * dt, acc)[1:]
-            learner = best_learner(joint.learners, *joint.recent.arrays()) \
-                if len(joint.learners) > 1 else joint.learners[0]
-            joint.driver = joint.learners.index(learner)
-            learner.update()  # an inline learner trains here, in the tick
-            scaled = float(self.network.forward(learner.weights(),
+            learner = joint.bank.select()
+            joint.bank.train()  # an inline learner trains here, in the tick
+            scaled = float(self.network.forward(joint.bank.weights(),
                                                 np.concatenate([state, wanted])[None, :])[0, 0])
             if self.target == "pressure":  # the network gave the pressure to reach
                 scaled = joint.valve.setpoint(float(state[0]), scaled)
@@ -269,7 +265,7 @@ class LocalNetworkController(Controller, LearnedState):
                     "samples": float(len(learner.memory)),
                     "train_error": float(learner.last_error),
                     "rate_estimate": rate,
-                    "learner": float(joint.driver),
+                    "learner": float(joint.bank.driver),
                     "valve_lag": joint.valve.alpha,
                     "changes": float(joint.change.changes),
                 }
@@ -298,9 +294,7 @@ class LocalNetworkController(Controller, LearnedState):
                 log.info("joint %s: the plant changed at t = %.2f s (prediction error above "
                          "%g× its running level); the samples of before are dropped",
                          self.rig.joint_names[j], t, joint.change.ratio)
-            for learner in joint.learners:
-                learner.add(x, y)
-            joint.recent.add(x, y)
+            joint.bank.add(x, y)
         joint.previous_centre = centre
 
     def _exploring(self, t: float) -> bool:
@@ -329,14 +323,14 @@ class LocalNetworkController(Controller, LearnedState):
 
     def close(self) -> None:
         for joint in self._joints:
-            for learner in joint.learners:
-                learner.close()
+            joint.bank.close()
 
     # -- learned state ----------------------------------------------------------------------
     def save_learned(self, directory: Path) -> None:
         save_arrays(Path(directory), {
-            "controller": "local-network", "joints": list(self.rig.joint_names),
-            "hidden": self.hidden, "granularity": list(self.granularity),
+            "controller": "local-network", "layout": BANK_LAYOUT,
+            "joints": list(self.rig.joint_names), "hidden": self.hidden,
+            "granularity": list(self.granularity),
             "total_pressure": self.total, "velocity_scale": self.velocity_scale,
             "acceleration_scale": self.acceleration_scale, "target": self.target},
             joint_arrays(self._joints))
@@ -354,5 +348,4 @@ class LocalNetworkController(Controller, LearnedState):
                         if key == "target" else "")
                 raise ConfigError(f"learned state in {directory} has {key} = {saved!r}, "
                                   f"this controller {value!r}{hint}")
-        restore_joints(self._joints, arrays, self.network.n_weights,
-                       f"learned state in {str(directory)!r}")
+        restore_joints(self._joints, arrays, f"learned state in {str(directory)!r}")

@@ -1,9 +1,10 @@
 """What the local-network controller keeps per joint, and its learned state as arrays.
 
-:class:`JointLearning` holds one joint's estimators, learners, valve-lag model, change
-detector and recent history; :func:`joint_arrays` and :func:`restore_joints` turn the learned
-part of all joints into the named arrays of a saved state (``j{j}.valve``,
-``j{j}.l{k}.weights|x|y``) and back, checking every array before anything changes.
+:class:`JointLearning` holds one joint's estimators, learner bank, valve-lag model, change
+detector and history; :func:`joint_arrays` and :func:`restore_joints` turn the learned
+part of all joints into the named arrays of a saved state (``j{j}.valve``, and joint j's
+bank under the prefix ``j{j}.``: ``j{j}.l{k}.weights|x|y|quality``) and back, checking
+every array before anything changes.
 """
 
 from __future__ import annotations
@@ -15,10 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from handeye_controllers.learning.bank import LearnerBank
 from handeye_controllers.learning.change import ChangeDetector
 from handeye_controllers.learning.derivatives import PolynomialDerivatives
-from handeye_controllers.learning.learner import Learner
-from handeye_controllers.learning.memory import FifoMemory
 from handeye_controllers.learning.network import Network
 from handeye_controllers.learning.storage import expect
 from handeye_controllers.learning.valve_lag import ValveLag
@@ -43,47 +43,39 @@ class HistoryRow:
 
 
 class JointLearning:
-    """Everything one joint's controller keeps: estimators, learners, recent history."""
+    """Everything one joint's controller keeps: estimators, learners, history."""
 
-    def __init__(self, learners: list[Learner], window: int, half_window: int) -> None:
-        self.learners = learners
-        self.recent = FifoMemory(N_INPUTS, 1, capacity=50)  # to pick the best learner
+    def __init__(self, bank: LearnerBank, window: int, half_window: int) -> None:
+        self.bank = bank
         self.derivatives = PolynomialDerivatives(window=window, degree=2)
         # the last 2h+1 ticks, for centred estimates
         self.history: deque[HistoryRow] = deque(maxlen=2 * half_window + 1)
         self.previous_centre: FloatArray | None = None  # scaled state at the centre, one tick ago
         self.valve = ValveLag()
         self.change = ChangeDetector()
-        self.driver = 0  # index of the learner that drove the last tick
 
     def forget_if_changed(self, network: Network, x: FloatArray, y: FloatArray) -> bool:
         """Feed the change detector the new sample's prediction error (before the sample is
-        learned); on a change, every learner and the recent memory forget their samples."""
-        weights = self.learners[self.driver].published  # what drove the last tick
+        learned); on a change, the bank forgets its samples."""
+        weights = self.bank.driving.published  # what drove the last tick
         predicted = network.forward(weights, x[None, :])[0]
         if not self.change.update(float(np.sum((y - predicted) ** 2))):
             return False
-        for learner in self.learners:
-            learner.forget()
-        self.recent.clear()
+        self.bank.forget()
         return True
 
 
 def joint_arrays(joints: Sequence[JointLearning]) -> dict[str, FloatArray]:
-    """The learned part of every joint: valve-lag sums, and each learner's weights and
-    samples."""
+    """The learned part of every joint: valve-lag sums, and its bank's weights and samples."""
     arrays: dict[str, FloatArray] = {}
     for j, joint in enumerate(joints):
         arrays[f"j{j}.valve"] = np.array(joint.valve.sums)
-        for k, learner in enumerate(joint.learners):
-            x, y = learner.memory.arrays()
-            arrays[f"j{j}.l{k}.weights"] = learner.published
-            arrays[f"j{j}.l{k}.x"], arrays[f"j{j}.l{k}.y"] = x, y
+        arrays.update(joint.bank.arrays(prefix=f"j{j}."))
     return arrays
 
 
 def restore_joints(joints: Sequence[JointLearning], arrays: Mapping[str, FloatArray],
-                   n_weights: int, where: str) -> None:
+                   where: str) -> None:
     """Put saved :func:`joint_arrays` back; raise :class:`ConfigError` naming ``where`` on
     a missing or misshapen array, before anything changes."""
     valves = [expect(arrays, f"j{j}.valve", (2,), where) if f"j{j}.valve" in arrays
@@ -92,16 +84,9 @@ def restore_joints(joints: Sequence[JointLearning], arrays: Mapping[str, FloatAr
         if sums is not None and not (np.all(np.isfinite(sums)) and sums[1] >= 0):
             raise ConfigError(f"{where}: j{j}.valve must be two finite sums with "
                               f"Σx² >= 0, got {sums.tolist()}")
-    checked = []
-    for j, joint in enumerate(joints):
-        for k, learner in enumerate(joint.learners):
-            x = expect(arrays, f"j{j}.l{k}.x", (None, N_INPUTS), where)
-            checked.append((learner, expect(arrays, f"j{j}.l{k}.weights", (n_weights,), where),
-                            x, expect(arrays, f"j{j}.l{k}.y", (len(x), 1), where)))
-    for joint, sums in zip(joints, valves, strict=True):
+    states = [joint.bank.read_state(arrays, where, prefix=f"j{j}.")
+              for j, joint in enumerate(joints)]
+    for joint, sums, state in zip(joints, valves, states, strict=True):
         if sums is not None:
             joint.valve.restore(*sums)
-    for learner, weights, xs, ys in checked:
-        learner.set_weights(weights)
-        for x, y in zip(xs, ys, strict=True):
-            learner.add(x, y)
+        joint.bank.restore(state)

@@ -6,9 +6,12 @@
 - :mod:`.derivatives` — θ, θ', θ'' from noisy samples by an orthonormal-polynomial fit (B.5)
 - :mod:`.learner` — training in the tick, in a thread or in a process (:mod:`.lummel`,
   fed through :mod:`.frames`), publishing weights
+- :mod:`.bank` — a controller's learners over memories of several granularities: add,
+  pick the best, train, publish, save and restore under one key scheme
 - :mod:`.storage` — saving and loading learned state in open formats (JSON + ``.npz``)
 """
 
+from handeye_controllers.learning.bank import LearnerBank
 from handeye_controllers.learning.derivatives import DerivativeEstimate, PolynomialDerivatives
 from handeye_controllers.learning.learner import (
     LEARNERS,
@@ -24,6 +27,7 @@ from handeye_controllers.learning.optimizers import METHODS, MinimizeResult, min
 
 __all__ = [
     "LEARNERS", "METHODS", "BackgroundLearner", "DerivativeEstimate", "FifoMemory",
-    "FrozenLearner", "HypercubeBins", "InlineLearner", "Learner", "MinimizeResult", "Network",
+    "FrozenLearner", "HypercubeBins", "InlineLearner", "Learner", "LearnerBank", "MinimizeResult",
+    "Network",
     "PolynomialDerivatives", "ProcessLearner", "SampleMemory", "minimize",
 ]

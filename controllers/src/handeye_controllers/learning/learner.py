@@ -16,8 +16,9 @@ to the learner, weights flow back, and the control tick never waits for learning
 ``LEARNERS`` maps the controllers' ``learning`` parameter (``"inline"``, ``"thread"``,
 ``"process"``, ``"frozen"``) to these classes.
 
-Several learners (e.g. over bins of different granularity) can feed one controller:
-:func:`best_learner` picks the one whose weights fit the newest samples best.
+Several learners (e.g. over bins of different granularity) feed one controller through a
+:class:`~handeye_controllers.learning.bank.LearnerBank`, which picks the one whose weights
+fit the newest samples best.
 """
 
 from __future__ import annotations
@@ -26,7 +27,6 @@ import contextlib
 import logging
 import os
 import threading
-from collections.abc import Sequence
 
 import numpy as np
 
@@ -36,7 +36,7 @@ from handeye_controllers.learning.optimizers import minimize
 from handeye_hal.arrays import FloatArray
 
 __all__ = ["BackgroundLearner", "FrozenLearner", "InlineLearner", "LEARNERS", "Learner",
-           "ProcessLearner", "best_learner"]
+           "ProcessLearner"]
 
 log = logging.getLogger(__name__)
 
@@ -185,11 +185,6 @@ class BackgroundLearner(Learner):
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(timeout=5.0)
-
-
-def best_learner(learners: Sequence[Learner], x: FloatArray, y: FloatArray) -> Learner:
-    """The learner whose weights fit the samples (x, y) best (e.g. the newest ones)."""
-    return min(learners, key=lambda learner: learner.fit_error(x, y))
 
 
 BLAS_THREADS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")

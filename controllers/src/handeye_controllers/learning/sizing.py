@@ -38,9 +38,9 @@ FORMS: tuple[Form, ...] = ("power", "sqrt")
 
 def load_samples(path: Path, learner: int = 0) -> tuple[FloatArray, FloatArray]:
     """Samples (x (n, n_in), y (n, n_out)) from a learned-state directory (learner
-    ``learner``'s memory, e.g. ``RUN/learned`` of an eye-in-hand run; a controller with
-    one learner, e.g. time-to-contact, stores plain ``x`` and ``y``) or from an ``.npz``
-    with arrays ``x`` and ``y``."""
+    ``learner``'s memory, ``l{learner}.x`` and ``.y``, e.g. ``RUN/learned`` of an
+    eye-in-hand run; time-to-contact states saved before the learner bank have plain
+    ``x`` and ``y``) or from an ``.npz`` with arrays ``x`` and ``y``."""
     path = Path(path)
     if path.is_dir():
         _, arrays = load_arrays(path)

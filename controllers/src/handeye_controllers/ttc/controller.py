@@ -18,9 +18,9 @@ While only watching, the controller babbles (random accelerations, 5.5.5 step 1.
 the network has samples before its first approach; when the object is out of sight during
 an approach (it fills the view in the last centimetres), the last acceleration is held.
 
-The task drives it through the reference: ``target = [τ, attempt, trial]`` with τ the time
-left to contact [s] (NaN while the controller only watches, before and after an approach),
-``attempt`` the repeat of a failed trial (0 first), ``trial`` its index. On a repeat the
+The task drives it through the reference's fields ``remaining`` (τ, the time left to
+contact [s]; NaN while the controller only watches, before and after an approach),
+``attempt`` (the repeat of a failed trial, 0 first) and ``trial`` (its index). On a repeat the
 network's output gets additive white noise of ``exploration``·attempt [rad/s²] (5.5.6).
 The controller sees no plant: only the robot's joints and the perception stage's blob.
 """
@@ -35,15 +35,11 @@ from typing import Any, Literal
 import numpy as np
 
 from handeye_controllers.camera_input import BLOB_FEATURES, Seen
-from handeye_controllers.learning.learner import LEARNERS, Learner
+from handeye_controllers.learning.bank import BANK_LAYOUT, LearnerBank
+from handeye_controllers.learning.learner import LEARNERS
 from handeye_controllers.learning.memory import FifoMemory
 from handeye_controllers.learning.network import Network
-from handeye_controllers.learning.storage import (
-    expect,
-    expect_controller,
-    load_arrays,
-    save_arrays,
-)
+from handeye_controllers.learning.storage import expect_controller, load_arrays, save_arrays
 from handeye_controllers.ttc.criterion import VisualInterpolator, criterionator, visual_state
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller, LearnedState
@@ -150,17 +146,18 @@ class TimeToContactController(Controller, LearnedState):
         if limits is None:
             raise ConfigError("the rig describes no joint limits")
         self.max_acceleration = limits.max_acceleration
-        self._learner: Learner | None = None
+        self._bank: LearnerBank | None = None
 
     # -- the loop ---------------------------------------------------------------------------
     def reset(self, rng: np.random.Generator) -> None:
         """Forget the approach; the first reset also draws the initial weights."""
         self._rng = rng
-        if self._learner is None:
+        if self._bank is None:
             memory = FifoMemory(self.n_inputs, 3, capacity=self.memory_size)
-            self._learner = LEARNERS[self.learning](
-                self.network, memory, self.network.initial_weights(rng, scale=0.3),
-                method="cg", evaluations_per_round=self.evaluations, weight_decay=1e-5)
+            self._bank = LearnerBank(
+                self.network, [memory], self.network.initial_weights(rng, scale=0.3),
+                learning=self.learning, method="cg", evaluations_per_round=self.evaluations,
+                weight_decay=1e-5)
         self._interpolator = VisualInterpolator(self.window)
         self._episode: tuple[float, float] | None = None
         self._tick = 0
@@ -196,8 +193,7 @@ class TimeToContactController(Controller, LearnedState):
     def step(self, observation: Observation, reference: Reference) -> Command:
         if observation.joints is None:
             raise unobserved("joint state", "robot")
-        if self._learner is None:
-            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
+        bank = self.bank
         remaining_s = float(reference["remaining"])
         attempt, trial = float(reference["attempt"]), float(reference["trial"])
         if self._episode != (attempt, trial):  # a new trial or repeat: a new start
@@ -242,8 +238,8 @@ class TimeToContactController(Controller, LearnedState):
             x = self._difference_inputs(before, now, xi0d, state)
         else:
             x = self._thesis_inputs(xi0, xi1, xi0d, xi1d, state)
-        self._learner.update()  # an inline learner trains here, in the tick
-        acceleration = self.network.forward(self._learner.weights(), x[None, :])[0]
+        bank.train()  # an inline learner trains here, in the tick
+        acceleration = self.network.forward(bank.weights(), x[None, :])[0]
         if attempt > 0 and self.exploration:
             acceleration = acceleration + self._rng.normal(0.0, self.exploration * attempt, 3)
         self._held = acceleration
@@ -259,19 +255,17 @@ class TimeToContactController(Controller, LearnedState):
                xi1: FloatArray, state: FloatArray, ddq: FloatArray) -> None:
         """Eq. 5.41: the sample "from the visual state and the joints at i−1, the
         acceleration applied, ``ddq``, led to this frame's"; and keep this tick's."""
-        if self._learner is None:
-            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
+        bank = self.bank
         if raw is not None and self._previous is not None:
             if self.inputs == "differences":
                 # the second difference sees the mean acceleration of the two ticks
                 # around frame i: the one before it (in before_state) and ddq after it
                 before, now, before_state = self._previous
-                self._learner.add(self._difference_inputs(before, now, raw, before_state),
-                                  0.5 * (before_state[6:9] + ddq))
+                bank.add(self._difference_inputs(before, now, raw, before_state),
+                         0.5 * (before_state[6:9] + ddq))
             else:
                 before0, before1, before_state = self._previous
-                self._learner.add(self._thesis_inputs(before0, before1, xi0, xi1,
-                                                      before_state), ddq)
+                bank.add(self._thesis_inputs(before0, before1, xi0, xi1, before_state), ddq)
         if self.inputs == "differences":
             self._previous = (last, raw, state) if raw is not None and last is not None \
                 else None
@@ -286,35 +280,33 @@ class TimeToContactController(Controller, LearnedState):
                 Signal("samples", "1", "samples in the learner's memory"))
 
     def diagnostics(self) -> dict[str, Any]:
-        if self._learner is None:
-            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
         return {"remaining_ticks": self._remaining, "order": self._order,
-                "samples": float(len(self._learner.memory))}
+                "samples": float(len(self.bank.driving.memory))}
+
+    @property
+    def bank(self) -> LearnerBank:
+        """The controller's learners (made by the first :meth:`reset`)."""
+        if self._bank is None:
+            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
+        return self._bank
 
     # -- learned state ----------------------------------------------------------------------
     def save_learned(self, directory: Path) -> None:
-        """Weights and samples (``state.json``/``.npz``)."""
-        if self._learner is None:
-            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
-        x, y = self._learner.memory.arrays()
-        save_arrays(Path(directory), {"controller": "time-to-contact",
+        """Weights and samples (``state.json``/``.npz``, the learner bank's keys)."""
+        save_arrays(Path(directory), {"controller": "time-to-contact", "layout": BANK_LAYOUT,
                                       "hidden": self.network.n_hidden},
-                    {"weights": self._learner.published, "x": x, "y": y})
+                    self.bank.arrays())
 
     def load_learned(self, directory: Path) -> None:
-        """Start from a saved state (its weights and its newest samples)."""
-        if self._learner is None:
-            raise UsageError("TimeToContactController: no learner yet: call reset() before step()")
+        """Start from a saved state (its weights and its newest samples). A state saved
+        before the learner bank (arrays ``weights``, ``x``, ``y``) loads too."""
+        bank = self.bank
         description, arrays = load_arrays(Path(directory))
         expect_controller(description, "time-to-contact", self.network.n_hidden, directory)
-        where = f"learned state in {str(directory)!r}"
-        weights = expect(arrays, "weights", (self.network.n_weights,), where)
-        x = expect(arrays, "x", (None, self.n_inputs), where)
-        y = expect(arrays, "y", (len(x), 3), where)
-        self._learner.set_weights(weights)
-        for xi, yi in zip(x, y, strict=True):
-            self._learner.add(xi, yi)
+        if "layout" not in description:  # the one learner's arrays, unprefixed
+            arrays = {f"l0.{key}": value for key, value in arrays.items()}
+        bank.restore(bank.read_state(arrays, f"learned state in {str(directory)!r}"))
 
     def close(self) -> None:
-        if self._learner is not None:
-            self._learner.close()
+        if self._bank is not None:
+            self._bank.close()
