@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from handeye_hal.errors import ConfigError
+from handeye_hal.signal_families import SignalFamily
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 
@@ -40,6 +41,9 @@ class Controller(ABC):
     """
 
     requires: frozenset[str] = frozenset()
+    publishes: tuple[SignalFamily, ...] = ()
+    """Signal families (:mod:`handeye_hal.signal_families`) among :meth:`signals`, for
+    tasks that judge them (e.g. ``TARGET_TRACKING``)."""
     needs_reference: Mapping[str, str | None] = {}
     """The reference fields :meth:`step` reads, name -> unit (None: any unit, e.g. the
     joint vector ``q``); the task must declare each (``Task.reference_fields``), or the rig

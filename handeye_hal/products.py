@@ -26,11 +26,12 @@ log = logging.getLogger(__name__)
 
 
 def task_view(task: Task, run_log: RunLog) -> RunLog:
-    """``run_log`` as the task may read it: the standard signals, its own and the other
-    plug-ins' signals it declares in ``reads``."""
+    """``run_log`` as the task may read it: the standard signals, its own, the other
+    plug-ins' signals it declares in ``reads`` and the signal family it ``judges``."""
     own = {s.name for s in qualified("task", task.signals())}
+    family = task.judges.log_names() if task.judges is not None else frozenset()
     return run_log.visible_to(f"task {type(task).__name__}",
-                              STANDARD_SIGNALS | task.reads | own)
+                              STANDARD_SIGNALS | task.reads | family | own)
 
 
 def score(task: Task, run_log: RunLog) -> dict[str, float]:

@@ -23,6 +23,7 @@ from handeye_hal.plant import DeviceSet, Plant, Steppable
 from handeye_hal.references import check_needs
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.scenario import PluginConfig, Scenario
+from handeye_hal.signal_families import check_family
 from handeye_hal.task import Task
 from handeye_hal.types import RigDescription
 
@@ -146,7 +147,8 @@ def assemble(plant: Plant | None, devices: DeviceSet, perception: Perception, pe
     """The one rig factory: activate ``devices``, reset ``perception`` on the camera, describe
     the rig, then build and reset the controller and the task, each from its seed stream of
     scenario seed ``seed`` (:func:`seed_streams`), and check that the task's reference
-    fields offer what the controller reads. The plant is reset by the caller.
+    fields offer what the controller reads and that the controller publishes the signal
+    family the task judges. The plant is reset by the caller.
 
     On any error the devices and the controller are closed again (the plant and the
     drivers stay the caller's).
@@ -170,6 +172,8 @@ def assemble(plant: Plant | None, devices: DeviceSet, perception: Perception, pe
             raise exc.at("task") from exc
         check_needs(type(controller).__name__, controller.needs_reference,
                     type(task).__name__, task.reference_fields())
+        check_family(type(task).__name__, task.judges, type(controller).__name__,
+                     controller.publishes, controller.signals())
     except BaseException:
         for device in devices.present().values():
             device.close()

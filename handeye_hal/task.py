@@ -29,6 +29,7 @@ from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.runlog import RunLog
+from handeye_hal.signal_families import SignalFamily
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 
@@ -53,6 +54,10 @@ class Task(ABC):
 
     requires: frozenset[str] = frozenset()
     reads: frozenset[str] = frozenset()
+    judges: SignalFamily | None = None
+    """A signal family the controller must publish (:mod:`handeye_hal.signal_families`);
+    its members are readable as ``reads`` are, and a controller that does not publish it
+    is refused when the rig is built."""
     plant: str | None = None
     """Registered name of the one plant the task works with (it places things in that
     scene), or None for any rig with the ``requires`` roles."""

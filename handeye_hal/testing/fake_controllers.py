@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from types import MappingProxyType
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 
 from handeye_hal.controller import Controller
 from handeye_hal.errors import ConfigError, unobserved
+from handeye_hal.signal_families import FAMILIES
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Command,
@@ -76,10 +77,30 @@ class ProportionalJointController(Controller):
 
 
 class IdleController(Controller):
-    """Sends nothing: the rig stays as the task leaves it (for checking tasks alone)."""
+    """Sends nothing: the rig stays as the task leaves it (for checking tasks alone).
+
+    With ``family`` (a name in :data:`~handeye_hal.signal_families.FAMILIES`) it publishes
+    that signal family, for a task that judges it: every member NaN, every flag 0 (it
+    never tracks nor estimates anything).
+    """
+
+    def __init__(self, rig: RigDescription, *, family: str | None = None) -> None:
+        super().__init__(rig)
+        if family is not None:
+            if family not in FAMILIES:
+                raise ConfigError(f"expected one of {sorted(FAMILIES)}, got {family!r}",
+                                  path="family")
+            self.publishes = (FAMILIES[family],)
 
     def reset(self, rng: np.random.Generator) -> None:
         """Nothing to forget."""
 
     def step(self, observation: Observation, reference: Reference) -> Command:
         return Command()
+
+    def signals(self) -> tuple[Signal, ...]:
+        return tuple(s for family in self.publishes for s in family.members)
+
+    def diagnostics(self) -> dict[str, Any]:
+        return {s.name: (0.0 if s.unit == "1" and not s.shape else np.full(s.shape, np.nan))
+                for s in self.signals()}

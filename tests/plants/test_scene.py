@@ -119,9 +119,9 @@ def test_tracking_run_calibrates_and_tracks(tmp_path):
     result = run_scenario(scenario, tmp_path / "run", progress=False)
     m = result.metrics
     assert m["calibration_error_mm"] < 10 < m["linear_calibration_error_mm"]
-    assert m["estimation_rmse_m_singer"] < 0.01
-    assert m["prediction_rmse_m_singer"] < m["prediction_rmse_m_cv"]
-    assert m["prediction_rmse_m_singer"] < 0.5 * m["prediction_rmse_m_raw"]
+    assert m["estimation_rmse_m"] < 0.01  # the Singer filter
+    assert m["prediction_rmse_m"] < m["prediction_rmse_m_cv"]
+    assert m["prediction_rmse_m"] < 0.5 * m["prediction_rmse_m_raw"]
     assert m["tracking_error_m"] < 0.1
     assert (tmp_path / "run" / "plots" / "tracking.png").exists()
     # the Gaussian window: shaped from the first frames' prediction errors, then a few
@@ -221,5 +221,5 @@ def test_a_hidden_train_is_found_again_by_the_whole_frame_search(tmp_path):
     late = t > 133.0
     train = log["truth.train"]
     seen = np.column_stack([np.interp(log["frame.t"], t, train[:, k]) for k in (0, 1)])
-    error = np.linalg.norm(log["ctrl.singer_est"] - seen, axis=1)
+    error = np.linalg.norm(log["ctrl.estimate"] - seen, axis=1)
     assert np.max(error[late]) < 0.02  # and tracked again [m]

@@ -161,7 +161,8 @@ def check_controller(factory: Callable[..., Controller], params: dict[str, Any] 
 
     Commands must be :class:`Command` objects whose values the fake devices accept; the
     controller must act (at least three joint or pressure commands); its diagnostics must
-    match its declared signals every tick; the same seed must give identical commands and
+    match its declared signals every tick, and the signal families it publishes be declared
+    as the families have them; the same seed must give identical commands and
     another seed different ones when it draws random numbers; a learned state must load
     back as it was saved; a rig lacking a required role must be refused.
     """
@@ -196,6 +197,9 @@ def check_controller(factory: Callable[..., Controller], params: dict[str, Any] 
                     "and 2 gave different runs")
     controller = kept[0]
     try:
+        for family in controller.publishes:
+            with report.check(f"declares the {family.name} signals it publishes"):
+                family.check(type(controller).__name__, controller.signals())
         if isinstance(controller, LearnedState):
             with report.check("a saved learned state loads back as it was"):
                 _learned_round_trip(factory, params, spec, controller, period)

@@ -8,6 +8,7 @@ roles it ``requires``, under a controller that sends nothing. The class attribut
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import tempfile
@@ -21,6 +22,7 @@ from handeye_hal.params import bind_parameters
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.rig import Rig, assemble, seed_streams
 from handeye_hal.session import Session
+from handeye_hal.signal_families import SignalFamily
 from handeye_hal.task import Task
 from handeye_hal.testing.conformance.controllers import perception_for, rig_for
 from handeye_hal.testing.conformance.report import Report, require
@@ -47,11 +49,22 @@ def _scenario(factory: Callable[..., Task], params: Mapping[str, Any],
     raw: dict[str, Any] = {
         "name": "conformance", "seed": 1, "duration": float(spec.get("duration", 2.0)),
         "period": float(spec.get("period", 0.02)), "plant": plant,
-        "controller": {"name": IDLE}, "task": {"name": _target(factory), **params},
+        "controller": _idle(factory), "task": {"name": _target(factory), **params},
         "recording": {"plots": True}}
     if spec.get("perception"):
         raw["perception"] = {k: dict(v) for k, v in spec["perception"].items()}
     return raw
+
+
+def _judged(factory: Callable[..., Task]) -> str | None:
+    """The name of the signal family the task judges (the idle controller publishes it)."""
+    family: SignalFamily | None = getattr(factory, "judges", None)
+    return family.name if family is not None else None
+
+
+def _idle(factory: Callable[..., Task]) -> dict[str, Any]:
+    family = _judged(factory)
+    return {"name": IDLE} if family is None else {"name": IDLE, "family": family}
 
 
 def check_task(factory: Callable[..., Task], params: dict[str, Any] | None = None,
@@ -116,7 +129,7 @@ def _references(factory: Callable[..., Task], params: Mapping[str, Any],
     try:
         plant.reset(7)
         rig = assemble(plant, plant.devices, perception_for(spec.get("perception", {})),
-                       period, IdleController,
+                       period, functools.partial(IdleController, family=_judged(factory)),
                        lambda: factory(**bind_parameters(factory, dict(params), path="task")),
                        seed)
         task = rig.task

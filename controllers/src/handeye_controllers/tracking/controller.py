@@ -46,6 +46,7 @@ from handeye_controllers.tracking.signals import tracking_signals, tracking_valu
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
 from handeye_hal.errors import ConfigError, UsageError, unobserved
+from handeye_hal.signal_families import TARGET_TRACKING
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
     Attention,
@@ -82,6 +83,7 @@ class KalmanTrackingController(Controller):
     """
 
     requires = frozenset({"robot", "camera"})
+    publishes = (TARGET_TRACKING,)
     conformance = MappingProxyType({
         "perception": {"target": {"name": "blob"}, "lamp": {"name": "blob"}},
         # a small grid near the middle, where the fake camera sees the lamp

@@ -1,4 +1,6 @@
-"""What the kalman-tracking controller publishes each tick (``ctrl.<name>`` in the log).
+"""What the kalman-tracking controller publishes each tick (``ctrl.<name>`` in the log):
+the core's target-tracking signal family (:data:`handeye_hal.signal_families.TARGET_TRACKING`,
+which the ``train-tracking`` task judges) and a few signals of its own.
 
 Estimates and predictions are those of the newest frame and hold until the next one;
 the ``*_end`` and ``validating`` flags are 1 only at the tick where that event happened.
@@ -11,51 +13,38 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from handeye_controllers.tracking.phases import PHASE_NAMES
+from handeye_controllers.tracking.phases import PHASE_NAMES, Phase
 from handeye_controllers.tracking.pursuit import TRACKERS
+from handeye_hal.signal_families import TARGET_TRACKING
 from handeye_hal.signals import Signal
 
 if TYPE_CHECKING:
     from handeye_controllers.tracking.controller import KalmanTrackingController
 
-__all__ = ["tracking_signals", "tracking_values"]
+__all__ = ["OWN", "TRACKING_PHASES", "tracking_signals", "tracking_values"]
 
-XY = ("x", "y")
 _NAN2 = np.full(2, math.nan)
 
 
+OWN = (
+    Signal("phase", "1", "what the controller does (see Phase)", levels=PHASE_NAMES),
+    Signal("match_error", "m", "hand's distance from where the target is now"),
+    Signal("acceleration", "m/s^2", "magnitude of the Singer filter's acceleration"),
+    Signal("releases", "1", "objects dropped so far"),
+    Signal("landing_error", "m", "predicted landing point's distance from the waggon at the "
+           "last release check"),
+)
+"""What only this controller publishes; the rest is the target-tracking family."""
+
+TRACKING_PHASES = (Phase.LEARN_RT, Phase.CHOOSE_LAMBDA, Phase.TRACK, Phase.LOAD)
+"""The phases in which the controller pursues the target (all after validation)."""
+
+
 def tracking_signals() -> tuple[Signal, ...]:
-    """The declarations."""
-    out = [
-        Signal("phase", "1", "what the controller does (see Phase)", levels=PHASE_NAMES),
-        Signal("validating", "1", "1 when a validation point was measured at this tick"),
-        Signal("lamp_map", "m", "the lamp's position from the calibration table, at a "
-               "validation point (NaN otherwise)", (2,), XY),
-        Signal("lamp_linear", "m", "the same from a single affine map", (2,), XY),
-    ]
-    for name, what in (("singer", "Singer filter"), ("cv", "constant-velocity filter"),
-                       ("raw", "no filter")):
-        out += [Signal(f"{name}_est", "m", f"target position estimated by the {what}",
-                       (2,), XY),
-                Signal(f"{name}_pred", "m", f"target position predicted over RT by the {what}",
-                       (2,), XY)]
-    out += [
-        Signal("reaction_time", "s", "RT in use"),
-        Signal("velocity_scale", "1", "λ in use"),
-        Signal("match_error", "m", "hand's distance from where the target is now"),
-        Signal("acceleration", "m/s^2", "magnitude of the Singer filter's acceleration"),
-        Signal("releases", "1", "objects dropped so far"),
-        Signal("landing_error", "m", "predicted landing point's distance from the waggon "
-               "at the last release check"),
-        Signal("rt_scale", "1", "the λ the latest RT search is for (NaN: none)"),
-        Signal("rt_pass", "1", "1 while the newest frame counts in a detector pass"),
-        Signal("rt_end", "1", "1 when an RT search ended at this tick"),
-        Signal("rt_learned", "s", "the RT that search found (NaN at other ticks)"),
-        Signal("trial_end", "1", "1 when a λ reaching trial ended at this tick"),
-        Signal("trial_scale", "1", "λ of that trial (NaN at other ticks)"),
-        Signal("grasp_time", "s", "its grasping time (NaN: missed, or other ticks)"),
-    ]
-    return tuple(out)
+    """The declarations: every member of the target-tracking family (the Singer filter's
+    estimate and prediction as ``estimate``/``prediction``, the constant-velocity and raw
+    baselines beside), then the controller's own."""
+    return TARGET_TRACKING.members + OWN
 
 
 def tracking_values(c: KalmanTrackingController) -> dict[str, Any]:
@@ -64,6 +53,8 @@ def tracking_values(c: KalmanTrackingController) -> dict[str, Any]:
     estimate = c.validation_estimate
     values: dict[str, Any] = {
         "phase": float(PHASE_NAMES.index(c.phase.value)),
+        "tracking": float(c.phase in TRACKING_PHASES),
+        "reaching": float(c.phase is Phase.CHOOSE_LAMBDA),
         "validating": float(estimate is not None),
         "lamp_map": estimate[0] if estimate else _NAN2,
         "lamp_linear": estimate[1] if estimate else _NAN2,
@@ -77,9 +68,11 @@ def tracking_values(c: KalmanTrackingController) -> dict[str, Any]:
         "rt_end": float(c.rt_learned_now is not None),
         "rt_learned": math.nan if c.rt_learned_now is None else c.rt_learned_now,
     }
-    for name in TRACKERS:
-        values[f"{name}_est"] = pursuit.estimates[name] if pursuit else _NAN2
-        values[f"{name}_pred"] = pursuit.predictions[name] if pursuit else _NAN2
+    for name in TRACKERS:  # the Singer filter steers; the others are baselines
+        est, pred = ("estimate", "prediction") if name == "singer" else \
+            (f"{name}_est", f"{name}_pred")
+        values[est] = pursuit.estimates[name] if pursuit else _NAN2
+        values[pred] = pursuit.predictions[name] if pursuit else _NAN2
     ended = c.trials.ended if c.trials is not None else None
     values.update(trial_end=float(ended is not None),
                   trial_scale=ended[0] if ended else math.nan,

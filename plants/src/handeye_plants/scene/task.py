@@ -1,11 +1,14 @@
 """Task ``train-tracking``: hand-eye calibration, then tracking the waggon (seed 002).
 
 The task lets the controller work (it gives no reference) and judges it from the log
-against the ground truth: the calibration error of the grid table and of a single linear
-map at the validation points (the paper: 2 mm and 47 mm), and the estimation and
-prediction errors of the Singer filter (``estimation_rmse_m``, ``prediction_rmse_m``) and
-of the two baselines (suffixes ``_cv``, ``_raw``; ``estimation_ratio_cv`` is the paper's
-"about 7× larger" for the second-order model), and how far the hand stays from the waggon.
+against the ground truth, through the core's target-tracking signal family
+(:data:`~handeye_hal.signal_families.TARGET_TRACKING`), so any controller that publishes it
+can be judged: the calibration error of the grid table and of a single linear map at the
+validation points (the paper: 2 mm and 47 mm), the estimation and prediction errors of the
+controller's filter (``estimation_rmse_m``, ``prediction_rmse_m``; kalman-tracking's Singer
+filter) and of the baselines where published (suffixes ``_cv``, ``_raw``;
+``estimation_ratio_cv`` is the paper's "about 7× larger" for the second-order model), and
+how far the hand stays from the waggon.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from numpy.typing import NDArray
 from handeye_hal.arrays import FloatArray
 from handeye_hal.plotting import time_plot
 from handeye_hal.runlog import RunLog
+from handeye_hal.signal_families import TARGET_TRACKING
 from handeye_hal.task import Task
 from handeye_hal.types import Observation, Reference
 from handeye_hal.units import Seconds
@@ -29,15 +33,11 @@ from handeye_hal.units import Seconds
 __all__ = ["TrainTrackingTask"]
 
 
-_TRACKING = ("learn-reaction-time", "choose-lambda", "track", "load")
-"""The controller's phases in which it tracks the waggon."""
-
-
 class TrainTrackingTask(Task):
     """Judge calibration and tracking from the log (plant ``train-scene``).
 
-    Reads the ``kalman-tracking`` controller's published estimates (``reads``) and the
-    features of the target's perceiver (label ``target``).
+    Judges the controller's target-tracking signals (``judges``; kalman-tracking publishes
+    them) and reads the features of the target's perceiver (label ``target``).
 
     Parameters
     ----------
@@ -52,11 +52,7 @@ class TrainTrackingTask(Task):
     conformance = MappingProxyType({"perception": {"target": {"name": "blob", "channel": 0},
                                                    "lamp": {"name": "blob", "channel": 2}},
                                     "period": 0.04})
-    reads = frozenset({f"ctrl.{name}" for name in (
-        "phase", "validating", "lamp_map", "lamp_linear", "singer_est", "singer_pred",
-        "cv_est", "cv_pred", "raw_est", "raw_pred", "reaction_time", "velocity_scale",
-        "rt_pass", "rt_end", "rt_scale", "rt_learned", "trial_end", "trial_scale",
-        "grasp_time")})
+    judges = TARGET_TRACKING
 
     def __init__(self, *, settle: Seconds = 3.0, target: str = "target") -> None:
         self.settle = settle
@@ -73,15 +69,14 @@ class TrainTrackingTask(Task):
 
     def metrics(self, log: RunLog) -> dict[str, float]:
         out: dict[str, float] = {}
-        if "ctrl.validating" not in log:
-            return out
-        valid = log["ctrl.validating"] > 0
         hand = log["truth.end_effector"]
-        for key, name in (("calibration_error_mm", "lamp_map"),
-                          ("linear_calibration_error_mm", "lamp_linear")):
-            mapped = log[f"ctrl.{name}"]
-            out[key] = float(1e3 * np.mean(np.linalg.norm(mapped[valid] - hand[valid],
-                                                          axis=1))) if valid.any() else math.nan
+        if "ctrl.validating" in log:  # the hand-eye calibration, checked
+            valid = log["ctrl.validating"] > 0
+            for key, name in (("calibration_error_mm", "lamp_map"),
+                              ("linear_calibration_error_mm", "lamp_linear")):
+                mapped = log[f"ctrl.{name}"]
+                out[key] = float(1e3 * np.mean(np.linalg.norm(
+                    mapped[valid] - hand[valid], axis=1))) if valid.any() else math.nan
         t = log["t"]
         tracking = _tracking(log)
         if not tracking.any():
@@ -100,14 +95,14 @@ class TrainTrackingTask(Task):
         out["reaction_time_s"] = float(log["ctrl.reaction_time"][-1])
         ahead_ok = frame_t[new] + rt <= t[-1]
         ahead = truth_at(frame_t[new] + rt)
-        for name in ("singer", "cv", "raw"):
+        out["estimation_rmse_m"] = _rms(log["ctrl.estimate"][new] - seen)
+        out["prediction_rmse_m"] = _rms((log["ctrl.prediction"][new] - ahead)[ahead_ok])
+        for name in ("cv", "raw"):  # the baselines, and how much worse they are
+            if f"ctrl.{name}_est" not in log:
+                continue
             est, pred = log[f"ctrl.{name}_est"][new], log[f"ctrl.{name}_pred"][new]
             out[f"estimation_rmse_m_{name}"] = _rms(est - seen)
             out[f"prediction_rmse_m_{name}"] = _rms((pred - ahead)[ahead_ok])
-        # the issue's keys: the Singer filter's errors, and how much worse the baselines are
-        out["estimation_rmse_m"] = out["estimation_rmse_m_singer"]
-        out["prediction_rmse_m"] = out["prediction_rmse_m_singer"]
-        for name in ("cv", "raw"):
             out[f"estimation_ratio_{name}"] = out[f"estimation_rmse_m_{name}"] / out[
                 "estimation_rmse_m"]
         examined = f"features.{self.target}.pixels_examined"
@@ -117,7 +112,9 @@ class TrainTrackingTask(Task):
             if np.any(np.isfinite(sigma)):
                 out["window_sigma_px"] = float(np.nanmax(sigma))
         # not the reaching trials for λ, which start far away
-        in_track = tracking & (t >= start) & ~log.is_level("ctrl.phase", "choose-lambda")
+        in_track = tracking & (t >= start)
+        if "ctrl.reaching" in log:
+            in_track = in_track & (log["ctrl.reaching"] == 0)
         out["tracking_error_m"] = _rms(hand[in_track] - train[in_track])
         out.update(_lambda_trials(log))
         out.update(_loading_by_speed(log))
@@ -128,14 +125,14 @@ class TrainTrackingTask(Task):
         return out
 
     def plot(self, log: RunLog, directory: Path) -> list[Path]:
-        if "ctrl.phase" not in log or not np.any(_tracking(log)):
+        if not np.any(_tracking(log)):
             return []
         tracking = _tracking(log)
         t = log["t"][tracking]
         train, hand = log["truth.train"][tracking], log["truth.end_effector"][tracking]
-        est, pred = log["ctrl.singer_est"][tracking], log["ctrl.singer_pred"][tracking]
+        est, pred = log["ctrl.estimate"][tracking], log["ctrl.prediction"][tracking]
         tracking_plot = time_plot(directory / "tracking.png", t, [
-            (f"{axis} [m]", [("real", train[:, k]), ("estimated (Singer)", est[:, k]),
+            (f"{axis} [m]", [("real", train[:, k]), ("estimated", est[:, k]),
                              ("predicted over RT", pred[:, k]), ("hand", hand[:, k])])
             for k, axis in enumerate("xy")] + [
             ("reaction time [s]", [("RT in use", log["ctrl.reaction_time"][tracking])])],
@@ -144,9 +141,8 @@ class TrainTrackingTask(Task):
 
 
 def _tracking(log: RunLog) -> NDArray[np.bool_]:
-    """Ticks in which the controller tracks the waggon (any phase after validation)."""
-    return np.isin(log["ctrl.phase"],
-                   [log.signal("ctrl.phase").level(name) for name in _TRACKING])
+    """Ticks in which the controller pursues the waggon."""
+    return log["ctrl.tracking"] > 0
 
 
 def _rt_plot(log: RunLog, directory: Path) -> list[Path]:
