@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from handeye_controllers.camera_input import BLOB_FEATURES, Seen
-from handeye_controllers.tracking.calibration import CalibrationTable, grid_nodes
+from handeye_controllers.tracking.calibration import grid_nodes
 from handeye_controllers.tracking.parameters import (
     Calibration,
     Filters,
@@ -34,10 +34,13 @@ from handeye_controllers.tracking.parameters import (
     ReactionTimeLearning,
 )
 from handeye_controllers.tracking.phases import (
+    Calibrating,
     LambdaTrials,
     LightDetector,
     Phase,
+    Pursuing,
     ReactionTimeTrials,
+    Validating,
     Visits,
 )
 from handeye_controllers.tracking.pursuit import Pursuit as PursuitState
@@ -45,7 +48,7 @@ from handeye_controllers.tracking.release import ReleaseRule
 from handeye_controllers.tracking.signals import tracking_signals, tracking_values
 from handeye_hal.arrays import FloatArray
 from handeye_hal.controller import Controller
-from handeye_hal.errors import ConfigError, UsageError, unobserved
+from handeye_hal.errors import ConfigError, unobserved
 from handeye_hal.signal_families import TARGET_TRACKING
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
@@ -119,29 +122,22 @@ class KalmanTrackingController(Controller):
             ReleaseRule, tolerance=loading.match_tolerance, frames=loading.match_frames,
             max_acceleration=loading.max_acceleration, reload_time=loading.reload_time,
             fall_time=loading.fall_time) if loading is not None else None
-        self.phase = Phase.CALIBRATE
 
     def reset(self, rng: np.random.Generator) -> None:
         self._rng = rng
-        self.phase = Phase.CALIBRATE
-        self.visits = Visits(list(self.nodes))
+        self.state: Calibrating | Validating | Pursuing = Calibrating(Visits(list(self.nodes)))
         self._validation = [rng.uniform(self._low, self._high)
                             for _ in range(self.calibration.validation_points)]
-        self._pixels: list[FloatArray] = []
-        self._positions: list[FloatArray] = []
-        self.table: CalibrationTable | None = None
-        self.pursuit: PursuitState | None = None
-        self.validation_estimate: tuple[FloatArray, FloatArray] | None = None
         self.release = self._new_release() if self._new_release else None
         self.detector = LightDetector(self.rt_learning.detector,
                                       self.rt_learning.detector_radius) \
             if self.rt_learning is not None and self.rt_learning.detector is not None else None
-        self.rt_trials: ReactionTimeTrials | None = None
-        self.rt_table: dict[float, float] = {}  # λ -> learned RT [s]
         self.trials = LambdaTrials(self.lambda_search, self._low, self._high, rng,
                                    self.rig.control_period) if self.lambda_search else None
         self._sequence = -1
-        self.rt_learned_now: float | None = None  # an RT search ended at this tick
+        # what happened at this tick only (published, never read back)
+        self.validation_estimate: tuple[FloatArray, FloatArray] | None = None
+        self.rt_learned_now: float | None = None  # an RT search ended
 
     # -- the state machine ----------------------------------------------------------------
     def step(self, observation: Observation, reference: Reference) -> Command:
@@ -152,96 +148,85 @@ class KalmanTrackingController(Controller):
         self.validation_estimate, self.rt_learned_now = None, None
         if self.trials is not None:
             self.trials.ended = None
-        if self.phase in (Phase.CALIBRATE, Phase.VALIDATE):
-            return self._visit(observation)
-        joints = observation.joints
-        command = self._track(observation, joints)
-        pursuit = self.pursuit
-        if pursuit is None:
-            raise UsageError("kalman-tracking tracks without a pursuit state (a bug of its "
-                             "phases)")
-        if pursuit.expected is None:
+        state = self.state
+        if not isinstance(state, Pursuing):
+            return self._visit(state, observation)
+        command = self._track(state, observation, observation.joints)
+        if state.pursuit.expected is None:
             return command
-        attention = {self.target: Attention(pursuit.expected)}
+        attention = {self.target: Attention(state.pursuit.expected)}
         return Command(joints=command.joints, gripper_active=command.gripper_active,
                        attention=attention)
 
-    def _visit(self, observation: Observation) -> Command:
+    def _visit(self, state: Calibrating | Validating, observation: Observation) -> Command:
         joints, frame = observation.joints, observation.frame
         if joints is None:
             raise unobserved("joint state", "robot")
         if frame is None:
             raise unobserved("camera frame", "camera")
-        goal = self.visits.next_goal()
+        goal = state.visits.next_goal()
         if goal is not None:
             return Command(joints=self._set_point(joints.q, goal))
-        if self.visits.done:
-            return self._end_visits(joints)
-        pixel = self.visits.measured(joints, frame,
-                                     Seen.of(observation.features[self.lamp]))
-        if pixel is not None:
-            if self.phase is Phase.CALIBRATE:
-                self._pixels.append(pixel)
-                self._positions.append(joints.q[:2].copy())
-            elif self.table is not None:
-                self.validation_estimate = (self.table.to_workspace(pixel),
-                                            self.table.linear(pixel))
-        return Command()
-
-    def _end_visits(self, joints: JointState) -> Command:
-        if self.phase is Phase.CALIBRATE:
-            self.table = CalibrationTable(np.array(self._pixels), np.array(self._positions))
-            self.phase = Phase.VALIDATE
-            self.visits = Visits(self._validation)
+        if state.visits.done:
+            self._end_visits(state, joints)
             return Command()
-        if self.table is None:
-            raise UsageError("kalman-tracking has no hand-eye table after its visits (a bug of "
-                             "its phases)")
-        self.pursuit = PursuitState(self.table, self.pursuit_parameters, self.filters,
-                                    self.frame_period, joints.q[:2])
-        self._sequence = self.visits.frames.sequence  # tracking starts with the next frame
-        if self.rt_learning is not None:
-            self._learn_rt(self.pursuit.velocity_scale, self.pursuit_parameters.reaction_time)
-        else:
-            self._after_learning()
+        pixel = state.visits.measured(joints, frame, Seen.of(observation.features[self.lamp]))
+        if pixel is not None:
+            if isinstance(state, Calibrating):
+                state.pixels.append(pixel)
+                state.positions.append(joints.q[:2].copy())
+            else:
+                self.validation_estimate = (state.table.to_workspace(pixel),
+                                            state.table.linear(pixel))
         return Command()
 
-    def _learn_rt(self, scale: float, initial: float) -> None:
-        if self.rt_learning is None:
-            raise UsageError("kalman-tracking learns the reaction time without its learner (a "
-                             "bug of its phases)")
-        self.rt_trials = ReactionTimeTrials.start(initial, scale, self.rt_learning, self._rng)
-        self.phase = Phase.LEARN_RT
+    def _end_visits(self, state: Calibrating | Validating, joints: JointState) -> None:
+        if isinstance(state, Calibrating):
+            self.state = Validating(Visits(self._validation), state.table())
+            return
+        pursuing = Pursuing(PursuitState(state.table, self.pursuit_parameters, self.filters,
+                                         self.frame_period, joints.q[:2]), Phase.TRACK)
+        self.state = pursuing
+        self._sequence = state.visits.frames.sequence  # tracking starts with the next frame
+        if self.rt_learning is not None:
+            self._learn_rt(pursuing, self.rt_learning, pursuing.pursuit.velocity_scale,
+                           self.pursuit_parameters.reaction_time)
+        else:
+            self._after_learning(pursuing)
 
-    def _after_learning(self) -> None:
+    def _learn_rt(self, pursuing: Pursuing, parameters: ReactionTimeLearning, scale: float,
+                  initial: float) -> None:
+        pursuing.rt_trials = ReactionTimeTrials.start(initial, scale, parameters, self._rng)
+        pursuing.phase = Phase.LEARN_RT
+
+    def _after_learning(self, pursuing: Pursuing) -> None:
         """RT (if learned) is known for the λ in use: choose λ next, or work."""
         if self.trials is not None and not self.trials.search.done:
-            self.phase = Phase.CHOOSE_LAMBDA
+            pursuing.phase = Phase.CHOOSE_LAMBDA
         else:
-            self.phase = Phase.LOAD if self.loading is not None else Phase.TRACK
+            pursuing.phase = Phase.LOAD if self.loading is not None else Phase.TRACK
 
-    def _reaction_time(self, pursuit: PursuitState) -> float:
+    def _reaction_time(self, pursuing: Pursuing) -> float:
         """The RT in use: the one being tried, the one learned for the λ in use, or fixed."""
-        if self.rt_trials is None:
+        if pursuing.rt_trials is None:
             return self.pursuit_parameters.reaction_time
-        search = self.rt_trials.search
+        search = pursuing.rt_trials.search
         if not search.done:
             return search.current
-        return self.rt_table.get(pursuit.velocity_scale, search.best)
+        return pursuing.rt_table.get(pursuing.pursuit.velocity_scale, search.best)
 
-    def _track(self, observation: Observation, joints: JointState) -> Command:
-        pursuit, frame = self.pursuit, observation.frame
-        if pursuit is None:
-            raise UsageError("kalman-tracking tracks without a pursuit state (a bug of its "
-                             "phases)")
+    def _track(self, pursuing: Pursuing, observation: Observation,
+               joints: JointState) -> Command:
+        pursuit, frame = pursuing.pursuit, observation.frame
         if frame is None:
             raise unobserved("camera frame", "camera")
         error = None
         if frame.sequence != self._sequence:
             self._sequence = frame.sequence
-            error = self._new_frame(observation, joints, pursuit)
-        if self.phase is Phase.CHOOSE_LAMBDA:
-            command = self._choose_lambda(joints, error if pursuit.visible else None, pursuit)
+            error = self._new_frame(pursuing, observation, joints)
+        if pursuing.phase is Phase.CHOOSE_LAMBDA and self.trials is not None:
+            command = self._choose_lambda(pursuing, self.trials, joints,
+                                          error if pursuit.visible else None)
             if command is not None:
                 return command
         position = pursuit.next_position(self.rig.control_period)
@@ -250,53 +235,45 @@ class KalmanTrackingController(Controller):
         return Command(joints=self._set_point(joints.q, position),
                        gripper_active=self._magnet(joints, pursuit))
 
-    def _new_frame(self, observation: Observation, joints: JointState,
-                   pursuit: PursuitState) -> float:
+    def _new_frame(self, pursuing: Pursuing, observation: Observation,
+                   joints: JointState) -> float:
         if observation.frame is None:
             raise unobserved("camera frame", "camera")
-        hand = joints.q[:2]
+        pursuit, hand = pursuing.pursuit, joints.q[:2]
         z = pursuit.measure(Seen.of(observation.features[self.target]))
         passed = z is not None and self.detector is not None and self.detector.passed(z)
-        if self.rt_trials is not None:
-            self.rt_trials.scored = False
-        if self.phase is Phase.LEARN_RT:
-            trials = self.rt_trials
-            if trials is None:
-                raise UsageError("kalman-tracking is in a trial phase without its trials (a bug of "
-                             "its phases)")
+        if pursuing.rt_trials is not None:
+            pursuing.rt_trials.scored = False
+        trials = pursuing.learning_rt
+        if trials is not None:
             trials.frame(hand, z, passed)
             if trials.search.done:
-                self.rt_table[trials.scale] = self.rt_learned_now = trials.search.best
-                self._after_learning()
-        pursuit.reaction_time = self._reaction_time(pursuit)
+                pursuing.rt_table[trials.scale] = self.rt_learned_now = trials.search.best
+                self._after_learning(pursuing)
+        pursuit.reaction_time = self._reaction_time(pursuing)
         error = pursuit.update(z, observation.frame.t, hand, joints.t - observation.frame.t)
-        if self.phase is Phase.LOAD and self.release is not None:
+        if pursuing.phase is Phase.LOAD and self.release is not None:
             self.release.count(error, pursuit.acceleration, pursuit.visible)
         return error
 
-    def _choose_lambda(self, joints: JointState, error: float | None,
-                       pursuit: PursuitState) -> Command | None:
+    def _choose_lambda(self, pursuing: Pursuing, trials: LambdaTrials, joints: JointState,
+                       error: float | None) -> Command | None:
         """Reaching trials; between them, the RT of a new λ is learned first."""
-        trials = self.trials
-        if trials is None:
-            raise UsageError("kalman-tracking is in a trial phase without its trials (a bug of "
-                             "its phases)")
-        search = trials.search
-        if self.rt_trials is not None and trials.between_trials and \
-                search.current not in self.rt_table:
+        search, pursuit = trials.search, pursuing.pursuit
+        if pursuing.rt_trials is not None and self.rt_learning is not None and \
+                trials.between_trials and search.current not in pursuing.rt_table:
             pursuit.restart(joints.q[:2], search.current)
-            self._learn_rt(search.current, self.rt_trials.search.best)
+            self._learn_rt(pursuing, self.rt_learning, search.current,
+                           pursuing.rt_trials.search.best)
             return None
-        action, start = trials.step(joints, error, pursuit)
-        if action == "move":
-            if start is None:
-                raise UsageError("a reaching trial moved without a start (a bug of its phases)")
-            return Command(joints=self._set_point(joints.q, start))
+        action = trials.step(joints, error, pursuit)
+        if isinstance(action, np.ndarray):  # to the trial's random start
+            return Command(joints=self._set_point(joints.q, action))
         if action == "wait":
             return Command()
         if search.done:
             pursuit.restart(joints.q[:2], search.best)
-            self._after_learning()
+            self._after_learning(pursuing)
         return None
 
     def _magnet(self, joints: JointState, pursuit: PursuitState) -> bool | None:
@@ -322,18 +299,34 @@ class KalmanTrackingController(Controller):
         return tracking_values(self)
 
     @property
+    def phase(self) -> Phase:
+        """What the controller does now."""
+        return self.state.phase
+
+    @property
+    def pursuit(self) -> PursuitState | None:
+        """The pursuit of the target (None while calibrating and validating)."""
+        return self.state.pursuit if isinstance(self.state, Pursuing) else None
+
+    @property
+    def rt_trials(self) -> ReactionTimeTrials | None:
+        """The latest reaction-time trials (None before or without RT learning)."""
+        return self.state.rt_trials if isinstance(self.state, Pursuing) else None
+
+    @property
     def velocity_scale(self) -> float:
         """λ in use."""
-        return self.pursuit.velocity_scale if self.pursuit else \
-            self.pursuit_parameters.velocity_scale
+        pursuit = self.pursuit
+        return pursuit.velocity_scale if pursuit else self.pursuit_parameters.velocity_scale
 
     @property
     def reaction_time(self) -> float:
         """RT in use [s]."""
-        return self.pursuit.reaction_time if self.pursuit else \
-            self.pursuit_parameters.reaction_time
+        pursuit = self.pursuit
+        return pursuit.reaction_time if pursuit else self.pursuit_parameters.reaction_time
 
     @property
     def rt_scale(self) -> float:
         """The λ the latest RT search is for."""
-        return self.rt_trials.scale if self.rt_trials else math.nan
+        trials = self.rt_trials
+        return trials.scale if trials else math.nan

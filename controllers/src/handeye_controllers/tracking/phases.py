@@ -7,21 +7,27 @@
                        │          │    └─────────┼──┘ (the RT of each new λ is learned
                        └──────────┴──────────────┘     between its trials)
 
-``CALIBRATE`` and ``VALIDATE`` visit points with the hand's lamp (:class:`Visits`);
-``LEARN_RT`` scores the reaction time in use while tracking (:class:`ReactionTimeTrials`);
-``CHOOSE_LAMBDA`` runs reaching trials from random places (:class:`LambdaTrials`);
-``TRACK`` follows the waggon, ``LOAD`` also drops objects into it. Phases that are not
-configured are skipped.
+The controller is always in one of three states, each owning what it needs:
+:class:`Calibrating` (``CALIBRATE``: the lamp's visits of the grid and what they measured),
+:class:`Validating` (``VALIDATE``: the table, the validation visits) and :class:`Pursuing`
+(every later phase: the pursuit of the target, the reaction-time trials). ``CALIBRATE``
+and ``VALIDATE`` visit points with the hand's lamp (:class:`Visits`); ``LEARN_RT`` scores
+the reaction time in use while tracking (:class:`ReactionTimeTrials`); ``CHOOSE_LAMBDA``
+runs reaching trials from random places (:class:`LambdaTrials`); ``TRACK`` follows the
+waggon, ``LOAD`` also drops objects into it. Phases that are not configured are skipped.
 """
 
 from __future__ import annotations
 
 import enum
 import math
+from dataclasses import dataclass, field
+from typing import ClassVar, Literal
 
 import numpy as np
 
 from handeye_controllers.camera_input import FrameAfterRest, Seen
+from handeye_controllers.tracking.calibration import CalibrationTable
 from handeye_controllers.tracking.parameters import LambdaSearch, ReactionTimeLearning
 from handeye_controllers.tracking.pursuit import Pursuit
 from handeye_controllers.tracking.reaction_time import ReactionTimeSearch
@@ -29,7 +35,8 @@ from handeye_controllers.tracking.velocity import VelocityScaleSearch
 from handeye_hal.arrays import FloatArray
 from handeye_hal.types import Frame, JointState
 
-__all__ = ["LambdaTrials", "LightDetector", "Phase", "ReactionTimeTrials", "Visits"]
+__all__ = ["Calibrating", "LambdaTrials", "LightDetector", "Phase", "Pursuing",
+           "ReactionTimeTrials", "Validating", "Visits"]
 
 
 class Phase(enum.Enum):
@@ -75,6 +82,47 @@ class Visits:
             return None
         self._goal = None
         return np.array([lamp.x, lamp.y]) if lamp.visible else None
+
+
+@dataclass
+class Calibrating:
+    """``CALIBRATE``: the lamp visits the grid's nodes; each node seen pairs the lamp's
+    pixel (2,) with the hand's position (2,) [m]."""
+
+    visits: Visits
+    pixels: list[FloatArray] = field(default_factory=list)
+    positions: list[FloatArray] = field(default_factory=list)
+    phase: ClassVar[Phase] = Phase.CALIBRATE
+
+    def table(self) -> CalibrationTable:
+        return CalibrationTable(np.array(self.pixels), np.array(self.positions))
+
+
+@dataclass
+class Validating:
+    """``VALIDATE``: the lamp visits random points, each mapped through the new table."""
+
+    visits: Visits
+    table: CalibrationTable
+    phase: ClassVar[Phase] = Phase.VALIDATE
+
+
+@dataclass
+class Pursuing:
+    """Every phase after validation (``LEARN_RT``, ``CHOOSE_LAMBDA``, ``TRACK``,
+    ``LOAD``): the pursuit of the target exists; ``rt_trials`` are the reaction-time
+    trials of the λ in ``rt_trials.scale`` (None when RT is not learned) and ``rt_table``
+    the RT learned for each λ [s]."""
+
+    pursuit: Pursuit
+    phase: Phase
+    rt_trials: ReactionTimeTrials | None = None
+    rt_table: dict[float, float] = field(default_factory=dict)
+
+    @property
+    def learning_rt(self) -> ReactionTimeTrials | None:
+        """The trials under way in ``LEARN_RT`` (None in the other phases)."""
+        return self.rt_trials if self.phase is Phase.LEARN_RT else None
 
 
 class LightDetector:
@@ -165,9 +213,9 @@ class LambdaTrials:
         return self.running_since is None and self._start is None
 
     def step(self, joints: JointState, error: float | None, pursuit: Pursuit
-             ) -> tuple[str, FloatArray | None]:
-        """What to do this tick: ``("move", start)`` sends the hand to a random start
-        (2,) [m], ``("wait", None)`` lets it get there, ``("track", None)`` pursues.
+             ) -> FloatArray | Literal["wait", "track"]:
+        """What to do this tick: a random start (2,) [m] to send the hand to, ``"wait"``
+        while it gets there, or ``"track"`` to pursue.
 
         ``error`` is the hand's distance from the target after a new frame [m], else None.
         """
@@ -177,12 +225,12 @@ class LambdaTrials:
             if self._start is None:
                 self._start = self._rng.uniform(self._low, self._high)
                 self._sent_at = joints.t
-                return "move", self._start
+                return self._start
             if np.any(joints.dq) or joints.t - self._sent_at < 2 * self._control_period:
-                return "wait", None
+                return "wait"
             self._start, self.running_since, self._grasped = None, joints.t, 0
             pursuit.restart(joints.q[:2], search.current)
-            return "track", None
+            return "track"
         if error is not None:
             self._grasped = self._grasped + 1 if error < self.parameters.grasp_tolerance else 0
         elapsed = joints.t - self.running_since
@@ -191,4 +239,4 @@ class LambdaTrials:
             self.ended = (search.current, elapsed if grasped else math.nan)
             search.record(elapsed if grasped else None)
             self.running_since = None
-        return "track", None
+        return "track"
