@@ -256,6 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
     check.add_argument("--kind", choices=list(GROUPS), help="plug-in kind, if ambiguous")
     check.set_defaults(func=_cmd_check)
 
+    from handeye_hal.remote.commands import register as register_rig
+    register_rig(sub)
+
     for ep in importlib.metadata.entry_points(group=COMMANDS_GROUP):
         try:
             ep.load()(sub)

@@ -175,6 +175,11 @@ class Plant(Steppable):
         """Ground-truth quantities by name (arrays, SI), for tasks and metrics only."""
         return {}
 
+    def report(self) -> dict[str, Any]:
+        """What the plant has to say about the run, for its manifest (a served plant: the
+        link's requests, late replies and round-trip times); nothing by default."""
+        return {}
+
     def adjust(self, name: str, value: float) -> None:
         """Change the quantity ``name`` (one of :attr:`adjustable`) to ``value`` (SI) now.
 

@@ -174,6 +174,7 @@ def run_scenario(
                     rig.release_hardware()  # before the products: see Rig.release_hardware
                 metrics = _finish(recorder, rig, scenario, directory, status, hurry)
                 if rig is not None:
+                    _report_plant(recorder, rig)
                     rig.close()
                 if mcap is not None:
                     lockstep = all(bool(getattr(d, "lockstep", True))
@@ -191,6 +192,20 @@ def run_scenario(
                     run_log.close()
     return RunResult(directory, status, metrics, ticks, ticks * scenario.period,
                      recorder.wall_time, clock.overruns, stopped_by)
+
+
+def _report_plant(recorder: RunRecorder, rig: Rig) -> None:
+    """What the plant says about the run (a served rig: its link) into the manifest and
+    run.log; never raises."""
+    if rig.plant is None:
+        return
+    try:
+        report = rig.plant.report()
+        if report:
+            recorder.update_manifest(plant=report)
+            log.info("plant report: %s", report)
+    except Exception as exc:
+        log.warning("the plant's report could not be taken: %s", exc)
 
 
 def _plugin_packages(rig: Rig) -> set[str]:

@@ -284,7 +284,7 @@ def parse_scenario(
     if not isinstance(drivers_raw, list):
         raise ConfigError("expected an array of tables ([[drivers]])", path="drivers")
     drivers = tuple(
-        _plugin_table(table, f"drivers[{i}]", "drivers", registry)
+        plugin_table(table, f"drivers[{i}]", "drivers", registry)
         for i, table in enumerate(drivers_raw)
     )
     if plant is None and not drivers:
@@ -318,7 +318,7 @@ def _perception(raw: Any, registry: Registry) -> dict[str, PluginConfig]:
             raise ConfigError(f"a perceiver's label must be an ASCII identifier (letters "
                               f"a-z, A-Z, digits, _; it names the log's columns), got "
                               f"{label!r}", path="perception")
-        out[label] = _plugin_table(table, f"perception.{label}", "perceivers", registry)
+        out[label] = plugin_table(table, f"perception.{label}", "perceivers", registry)
     return out
 
 
@@ -330,10 +330,10 @@ def _plugin(
         if required:
             raise ConfigError(f"missing [{section}] table with at least a 'name'", path=section)
         return None
-    return _plugin_table(table, section, kind, registry)
+    return plugin_table(table, section, kind, registry)
 
 
-def _plugin_table(table: Any, section: str, kind: str, registry: Registry) -> PluginConfig:
+def plugin_table(table: Any, section: str, kind: str, registry: Registry) -> PluginConfig:
     if not isinstance(table, Mapping):
         raise ConfigError("expected a table", path=section)
     name = table.get("name")

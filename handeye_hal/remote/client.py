@@ -1,0 +1,438 @@
+"""Plant ``remote``: a plant served by ``handeye rig serve``, used as if it were here.
+
+:class:`RemotePlant` is a :class:`~handeye_hal.plant.Plant` whose devices, ground truth and
+scene capabilities are the served plant's, reached over a ZeroMQ DEALER socket. Every
+device keeps its own checks here (a set-point out of range is refused before it is sent).
+
+In lock-step mode, ops whose result nobody waits for (commands, ``step``) are queued and
+go with the next op that needs an answer, in order, so a tick costs two round trips (the
+plant's step with the next sensing; the commands with the ground truth the task judges)
+and the served plant sees exactly the calls an in-process plant would: the run is the
+in-process run, bit for bit. In real-time mode commands go at once, the served plant runs
+on its own clock, and a reply that misses its ``deadline`` is counted late while the last
+readings stand in; :meth:`RemotePlant.report` gives the counts for the run's manifest.
+
+A server that does not answer within ``timeout`` seconds, answers garbage or speaks another
+protocol version fails the run with one line (:class:`RemoteRigError`).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any, Literal
+
+import numpy as np
+
+from handeye_hal import errors
+from handeye_hal.arrays import FloatArray
+from handeye_hal.devices import Camera, Gripper, PressureValve, Robot
+from handeye_hal.errors import ConfigError, DeviceError, HandeyeError
+from handeye_hal.plant import DeviceSet, Plant, check_adjustment
+from handeye_hal.remote import describe as wire_data
+from handeye_hal.remote.wire import WireError, decode, encode
+from handeye_hal.signals import Signal
+from handeye_hal.types import (
+    CameraIntrinsics,
+    CommandMode,
+    Frame,
+    JointCommand,
+    JointLimits,
+    JointState,
+    PressureState,
+    ValveStatus,
+)
+
+__all__ = ["RemotePlant", "RemoteRigError", "RigBusyError"]
+
+log = logging.getLogger(__name__)
+
+
+class RemoteRigError(DeviceError):
+    """The served rig did not answer in time, answered garbage, or refused a request."""
+
+
+class RigBusyError(RemoteRigError):
+    """The served rig already has a controller (one master at a time)."""
+
+
+REMOTE_ERRORS: dict[str, type[HandeyeError]] = {
+    name: getattr(errors, name) for name in (
+        "ConfigError", "DeviceError", "DeviceOperationError", "DeviceStateError",
+        "DeviceTimeoutError", "SafetyLimitError", "SimulationDivergedError", "UsageError")}
+REMOTE_ERRORS.update(RemoteRigError=RemoteRigError, RigBusyError=RigBusyError)
+"""The server's error kinds raised here as themselves (any other: RemoteRigError)."""
+
+
+class RigLink:
+    """The controller's end of the rig protocol: numbered requests on a DEALER socket."""
+
+    def __init__(self, endpoint: str, timeout: float) -> None:
+        import zmq  # the rig's extra
+
+        self._zmq = zmq
+        self.endpoint, self.timeout = endpoint, timeout
+        self._context = zmq.Context()
+        self._socket = self._context.socket(zmq.DEALER)
+        self._socket.setsockopt(zmq.LINGER, 0)
+        self._socket.connect(endpoint)
+        self._next_id = 0
+        self.queued: list[dict[str, Any]] = []
+        self.unawaited: set[int] = set()
+        """Requests sent without waiting (real-time commands): their answers are read as
+        they come, an error among them raised then."""
+        self.late = 0
+        """Replies that came after their deadline (real-time mode)."""
+        self.sensing: set[int] = set()
+        """Sensing requests (real-time mode) whose answers are still awaited."""
+        self.newest_readings: tuple[int, Any] | None = None
+        """The newest sensing answer, with its request id (a late answer still counts)."""
+        self.round_trips: list[float] = []
+        """Wall time of each request's round trip [s]."""
+
+    def send(self, ops: list[dict[str, Any]]) -> int:
+        """Send the queued ops and ``ops``; the request's id."""
+        ops, self.queued = [*self.queued, *ops], []
+        self._next_id += 1
+        try:
+            self._socket.send(encode({"id": self._next_id, "ops": ops}), self._zmq.NOBLOCK)
+        except self._zmq.ZMQError as exc:
+            raise RemoteRigError(f"cannot send to the rig at {self.endpoint}: {exc}") from exc
+        return self._next_id
+
+    def receive(self, request_id: int, wait: float) -> list[Any] | None:
+        """The results of request ``request_id``, or None when none came within ``wait``
+        seconds (later replies to earlier requests are dropped and counted late)."""
+        end = time.monotonic() + wait
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return None
+            # whole milliseconds only: below one, look without waiting until the end
+            if not self._socket.poll(int(left * 1000)):
+                continue
+            try:
+                reply = decode(self._socket.recv(self._zmq.NOBLOCK))
+            except WireError as exc:
+                raise RemoteRigError(f"the rig at {self.endpoint} answered something this "
+                                     f"side cannot read: {exc}") from exc
+            got = reply.get("id")
+            error = reply.get("error")
+            if error is not None and (got == request_id or got in self.unawaited or
+                                      got is None):
+                kind = REMOTE_ERRORS.get(str(error.get("kind")), RemoteRigError)
+                raise kind(f"the rig at {self.endpoint}: {error.get('message')}")
+            if got in self.unawaited:  # a command's acknowledgement
+                self.unawaited.discard(got)
+                continue
+            if not isinstance(got, int) or got > request_id:
+                raise RemoteRigError(f"the rig at {self.endpoint} answered request {got!r} "
+                                     f"to request {request_id}")
+            results = reply.get("results")
+            if not isinstance(results, list):
+                raise RemoteRigError(f"the rig at {self.endpoint} answered without results")
+            if got in self.sensing:
+                self.sensing.discard(got)
+                if self.newest_readings is None or got > self.newest_readings[0]:
+                    self.newest_readings = (got, results[-1])
+            if got == request_id:
+                return results
+            # an answer we stopped waiting for (counted late then): keep reading
+
+    def call(self, op: dict[str, Any], wait: float | None = None) -> Any:
+        """Send the queue and ``op``; ``op``'s result (the queue's are None)."""
+        started = time.perf_counter()
+        request_id = self.send([op])
+        results = self.receive(request_id, self.timeout if wait is None else wait)
+        if results is None:
+            raise RemoteRigError(
+                f"the rig at {self.endpoint} did not answer {op['op']} within "
+                f"{self.timeout if wait is None else wait:g} s (is `handeye rig serve` "
+                "running there, and reachable?)")
+        self.round_trips.append(time.perf_counter() - started)
+        return results[-1]
+
+    def close(self) -> None:
+        self._socket.close()
+        self._context.term()
+
+
+class RemotePlant(Plant):
+    """A plant served by ``handeye rig serve`` at ``endpoint``.
+
+    Parameters
+    ----------
+    endpoint : str
+        The server's ZeroMQ endpoint (``tcp://HOST:PORT``).
+    mode : str
+        ``"lockstep"`` (the controller's ticks advance the plant; bit for bit the
+        in-process run) or ``"realtime"`` (the plant runs on the server's clock).
+    timeout : float
+        Longest wait for an answer [s] before the run fails.
+    deadline : float
+        Real-time mode: longest wait for fresh readings [s]; a later reply is counted late
+        and the last readings are used.
+    """
+
+    def __init__(self, *, endpoint: str = "tcp://127.0.0.1:5555",
+                 mode: Literal["lockstep", "realtime"] = "lockstep", timeout: float = 5.0,
+                 deadline: float = 0.01) -> None:
+        if mode not in ("lockstep", "realtime"):
+            raise ConfigError(f"expected 'lockstep' or 'realtime', got {mode!r}", path="mode")
+        if not timeout > 0 or not deadline > 0:
+            raise ConfigError(f"timeout ({timeout}) and deadline ({deadline}) must be > 0 s")
+        self.mode, self.deadline = mode, deadline
+        self._link = RigLink(endpoint, timeout)
+        try:
+            from handeye_hal import __version__
+            about = self._link.call({"op": "hello", "client": f"handeye-hal {__version__}",
+                                     "mode": mode})
+        except BaseException:
+            self._link.close()
+            raise
+        self.served = str(about["plant"])
+        """The registered name of the served plant."""
+        self._stochastic = bool(about["stochastic"])
+        self.scene = frozenset(map(str, about["scene"]))
+        self.adjustable = MappingProxyType(wire_data.adjustable_from_wire(about["adjustable"]))
+        self._signals = tuple(wire_data.signal_from_wire(s) for s in about["signals"])
+        self._devices = self._make_devices(about["devices"])
+        self._sensed: dict[str, Any] | None = None
+        self._frame: Frame | None = None
+        self._closed = False
+
+    def _make_devices(self, table: Mapping[str, Any]) -> DeviceSet:
+        return DeviceSet(
+            robot=_RemoteRobot(self, table["robot"]) if "robot" in table else None,
+            camera=_RemoteCamera(self, table["camera"]) if "camera" in table else None,
+            valves=_RemoteValves(self, table["valves"]) if "valves" in table else None,
+            gripper=_RemoteGripper(self, table["gripper"]) if "gripper" in table else None)
+
+    # -- what the served plant does ----------------------------------------------------------
+    def queue(self, op: dict[str, Any]) -> None:
+        """An op without a result: queued in lock-step (it goes with the next call), sent
+        at once in real time."""
+        self._sensed = None
+        if self.mode == "lockstep":
+            self._link.queued.append(op)
+        else:
+            self._link.unawaited.add(self._link.send([op]))
+
+    def call(self, op: dict[str, Any]) -> Any:
+        self._sensed = None
+        return self._link.call(op)
+
+    def sensed(self) -> dict[str, Any]:
+        """Every device's reading now (one request for all, until anything else happens)."""
+        if self._sensed is None:
+            if self.mode == "lockstep":
+                self._sensed = self._link.call({"op": "sense"})
+            else:
+                self._sensed = self._sense_by_deadline()
+            if "frame" in self._sensed:
+                self._frame = wire_data.frame_from_wire(self._sensed["frame"], self._frame)
+        return self._sensed
+
+    def _sense_by_deadline(self) -> dict[str, Any]:
+        """Real time: fresh readings if they come by the deadline, else the last ones (the
+        first readings are always waited for)."""
+        link = self._link
+        request_id = link.send([{"op": "sense"}])
+        link.sensing.add(request_id)
+        started = time.perf_counter()
+        results = link.receive(request_id, self.deadline)
+        if results is None and link.newest_readings is not None:
+            link.late += 1
+            return link.newest_readings[1]  # an earlier request's answer, late or not
+        if results is None:  # the first readings are waited for
+            results = link.receive(request_id, link.timeout)
+        if results is None:
+            raise RemoteRigError(f"the rig at {link.endpoint} did not answer sense within "
+                                 f"{link.timeout:g} s")
+        link.round_trips.append(time.perf_counter() - started)
+        return results[-1]
+
+    @property
+    def frame(self) -> Frame:
+        self.sensed()
+        if self._frame is None:
+            raise RemoteRigError("the served plant has no camera")
+        return self._frame
+
+    # -- Plant --------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return float(self.call({"op": "time"}))
+
+    @property
+    def devices(self) -> DeviceSet:
+        return self._devices
+
+    @property
+    def stochastic(self) -> bool:
+        return self._stochastic
+
+    def reset(self, seed: int | None = None) -> None:
+        self._frame = None
+        self.call({"op": "reset", "seed": seed})
+
+    def step(self, dt: float) -> None:
+        if self.mode == "lockstep":
+            self.queue({"op": "step", "dt": float(dt)})
+        # real time: the served plant keeps its own clock
+
+    def get_state(self) -> dict[str, FloatArray]:
+        return dict(self.call({"op": "get_state"}))
+
+    def set_state(self, state: Mapping[str, FloatArray]) -> None:
+        self.call({"op": "set_state", "state": {k: np.asarray(v) for k, v in state.items()}})
+
+    def signals(self) -> tuple[Signal, ...]:
+        return self._signals
+
+    def truth(self) -> dict[str, FloatArray]:
+        return dict(self.call({"op": "truth"}))
+
+    def poses(self) -> dict[str, FloatArray]:
+        return dict(self.call({"op": "poses"}))
+
+    def adjust(self, name: str, value: float) -> None:
+        check_adjustment(f"plant {self.served} (served)", self.adjustable, name, value)
+        self.call({"op": "adjust", "name": name, "value": float(value)})
+
+    # the scene capabilities, for the ones the served plant offers (``scene``)
+    def place_object(self, x: float, y: float) -> None:
+        self.call({"op": "call", "method": "place_object", "args": [float(x), float(y)]})
+
+    def place_robot(self, q: FloatArray, dq: FloatArray | None = None,
+                    acceleration: FloatArray | None = None) -> None:
+        args = [np.asarray(q, float), None if dq is None else np.asarray(dq, float),
+                None if acceleration is None else np.asarray(acceleration, float)]
+        self.call({"op": "call", "method": "place_robot", "args": args})
+
+    def render_view(self) -> Frame:
+        return wire_data.frame_from_wire(
+            self.call({"op": "call", "method": "render_view", "args": []}), None)
+
+    def view_point(self, pixel: tuple[float, float]) -> FloatArray:
+        return np.asarray(self.call({"op": "call", "method": "view_point",
+                                     "args": [np.asarray(pixel, float)]}))
+
+    def image_position(self, points: FloatArray) -> FloatArray:
+        return np.asarray(self.call({"op": "call", "method": "image_position",
+                                     "args": [np.asarray(points, float)]}))
+
+    def report(self) -> dict[str, Any]:
+        trips = np.array(self._link.round_trips) if self._link.round_trips else np.zeros(1)
+        return {"served": self.served, "endpoint": self._link.endpoint, "mode": self.mode,
+                "requests": len(self._link.round_trips), "late": self._link.late,
+                "round_trip_ms": {"median": float(np.median(trips) * 1e3),
+                                  "p99": float(np.percentile(trips, 99) * 1e3),
+                                  "max": float(trips.max() * 1e3)}}
+
+    def close(self) -> None:
+        """Send what is queued (the last tick's step), say bye, close; idempotent. A rig
+        that is gone by then is only logged: the run's record matters more."""
+        if self._closed:
+            return
+        self._closed = True
+        super().close()
+        try:
+            self._link.call({"op": "bye"}, wait=min(self._link.timeout, 2.0))
+        except HandeyeError as exc:
+            log.warning("the rig did not take the goodbye: %s", exc)
+        finally:
+            self._link.close()
+
+
+class _RemoteRobot(Robot):
+    def __init__(self, plant: RemotePlant, table: Mapping[str, Any]) -> None:
+        super().__init__(f"{table['name']} (served)")
+        self._plant = plant
+        self._names = tuple(map(str, table["joints"]))
+        self._units = tuple(map(str, table["units"]))
+        self._limits: JointLimits = wire_data.limits_from_wire(table)
+        self._modes = frozenset(CommandMode(m) for m in table["modes"])
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self._names
+
+    @property
+    def joint_units(self) -> tuple[str, ...]:
+        return self._units
+
+    @property
+    def joint_limits(self) -> JointLimits:
+        return self._limits
+
+    @property
+    def command_modes(self) -> frozenset[CommandMode]:
+        return self._modes
+
+    def _read_state(self) -> JointState:
+        return wire_data.joints_from_wire(self._plant.sensed()["joints"])
+
+    def _command(self, command: JointCommand) -> None:
+        self._plant.queue({"op": "command", "mode": command.mode.value,
+                           "values": command.values})
+
+
+class _RemoteCamera(Camera):
+    def __init__(self, plant: RemotePlant, table: Mapping[str, Any]) -> None:
+        super().__init__(f"{table['name']} (served)")
+        self._plant = plant
+        self._intrinsics: CameraIntrinsics = wire_data.intrinsics_from_wire(table)
+
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        return self._intrinsics
+
+    def _capture(self) -> Frame:
+        return self._plant.frame
+
+
+class _RemoteValves(PressureValve):
+    def __init__(self, plant: RemotePlant, table: Mapping[str, Any]) -> None:
+        super().__init__(f"{table['name']} (served)")
+        self._plant = plant
+        self._channels = tuple(map(str, table["channels"]))
+        self._range = (float(table["low"]), float(table["high"]))
+        self._bits = int(table["bits"])
+
+    @property
+    def channel_names(self) -> tuple[str, ...]:
+        return self._channels
+
+    @property
+    def pressure_range(self) -> tuple[float, float]:
+        return self._range
+
+    @property
+    def resolution_bits(self) -> int:
+        return self._bits
+
+    def _write_pressures(self, pressures: FloatArray) -> None:
+        self._plant.queue({"op": "pressures", "values": pressures})
+
+    def _read_pressures(self) -> PressureState:
+        return wire_data.pressures_from_wire(self._plant.sensed()["pressures"])
+
+    def _status(self) -> ValveStatus:
+        return wire_data.status_from_wire(self._plant.sensed()["status"])
+
+
+class _RemoteGripper(Gripper):
+    def __init__(self, plant: RemotePlant, table: Mapping[str, Any]) -> None:
+        super().__init__(f"{table['name']} (served)")
+        self._plant = plant
+
+    @property
+    def active(self) -> bool:
+        return bool(self._plant.sensed()["gripper"])
+
+    def _set_active(self, active: bool) -> None:
+        self._plant.queue({"op": "gripper", "active": bool(active)})
+
