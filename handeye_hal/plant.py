@@ -158,6 +158,12 @@ class Plant(Steppable):
     adjustable: Mapping[str, Adjustable] = MappingProxyType({})
     """The quantities :meth:`adjust` can change during a run (scenario events, tasks)."""
 
+    truth_waits_for_step: bool = False
+    """Whether commands change :meth:`truth` only when the plant steps (set-points act on
+    the next step; nothing moves, drops or switches at the command itself). A served
+    plant that says so sends its truth with the readings, which saves a round trip a tick;
+    the plant checker holds a plant to it."""
+
     scene: frozenset[str] = frozenset()
     """The scene capabilities the plant offers tasks (:mod:`handeye_hal.scene`: e.g.
     ``place_object``), each implemented by its protocol's methods."""

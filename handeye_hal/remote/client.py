@@ -6,11 +6,13 @@ device keeps its own checks here (a set-point out of range is refused before it 
 
 In lock-step mode, ops whose result nobody waits for (commands, ``step``) are queued and
 go with the next op that needs an answer, in order, so a tick costs two round trips (the
-plant's step with the next sensing; the commands with the ground truth the task judges)
-and the served plant sees exactly the calls an in-process plant would: the run is the
-in-process run, bit for bit. In real-time mode commands go at once, the served plant runs
-on its own clock, and a reply that misses its ``deadline`` is counted late while the last
-readings stand in; :meth:`RemotePlant.report` gives the counts for the run's manifest.
+plant's step with the next sensing; the commands with the ground truth the task judges),
+one where the served plant's truth waits for its step (``Plant.truth_waits_for_step``:
+the truth then comes with the readings), and the served plant sees the calls an
+in-process plant would: the run is the in-process run, bit for bit. In real-time mode
+commands go at once, the served plant runs on its own clock, and a reply that misses its
+``deadline`` is counted late while the last readings stand in; :meth:`RemotePlant.report`
+gives the counts for the run's manifest.
 
 A server that does not answer within ``timeout`` seconds, answers garbage or speaks another
 protocol version fails the run with one line (:class:`RemoteRigError`).
@@ -195,11 +197,13 @@ class RemotePlant(Plant):
         self.served = str(about["plant"])
         """The registered name of the served plant."""
         self._stochastic = bool(about["stochastic"])
+        self.truth_waits_for_step = bool(about["truth_waits_for_step"])
         self.scene = frozenset(map(str, about["scene"]))
         self.adjustable = MappingProxyType(wire_data.adjustable_from_wire(about["adjustable"]))
         self._signals = tuple(wire_data.signal_from_wire(s) for s in about["signals"])
         self._devices = self._make_devices(about["devices"])
         self._sensed: dict[str, Any] | None = None
+        self._truth: dict[str, FloatArray] | None = None  # sent with the readings
         self._frame: Frame | None = None
         self._closed = False
 
@@ -211,24 +215,29 @@ class RemotePlant(Plant):
             gripper=_RemoteGripper(self, table["gripper"]) if "gripper" in table else None)
 
     # -- what the served plant does ----------------------------------------------------------
-    def queue(self, op: dict[str, Any]) -> None:
+    def queue(self, op: dict[str, Any], command: bool = False) -> None:
         """An op without a result: queued in lock-step (it goes with the next call), sent
-        at once in real time."""
+        at once in real time. A ``command`` keeps the truth of a plant whose truth waits
+        for its step."""
         self._sensed = None
+        if not (command and self.truth_waits_for_step):
+            self._truth = None
         if self.mode == "lockstep":
             self._link.queued.append(op)
         else:
             self._link.unawaited.add(self._link.send([op]))
 
     def call(self, op: dict[str, Any]) -> Any:
-        self._sensed = None
+        self._sensed, self._truth = None, None
         return self._link.call(op)
 
     def sensed(self) -> dict[str, Any]:
         """Every device's reading now (one request for all, until anything else happens)."""
         if self._sensed is None:
             if self.mode == "lockstep":
-                self._sensed = self._link.call({"op": "sense"})
+                with_truth = self.truth_waits_for_step
+                self._sensed = self._link.call({"op": "sense", "truth": with_truth})
+                self._truth = self._sensed.get("truth")
             else:
                 self._sensed = self._sense_by_deadline()
             if "frame" in self._sensed:
@@ -239,7 +248,7 @@ class RemotePlant(Plant):
         """Real time: fresh readings if they come by the deadline, else the last ones (the
         first readings are always waited for)."""
         link = self._link
-        request_id = link.send([{"op": "sense"}])
+        request_id = link.send([{"op": "sense", "truth": False}])
         link.sensing.add(request_id)
         started = time.perf_counter()
         results = link.receive(request_id, self.deadline)
@@ -293,6 +302,8 @@ class RemotePlant(Plant):
         return self._signals
 
     def truth(self) -> dict[str, FloatArray]:
+        if self._truth is not None:  # with the readings, and no step since
+            return dict(self._truth)
         return dict(self.call({"op": "truth"}))
 
     def poses(self) -> dict[str, FloatArray]:
@@ -377,7 +388,7 @@ class _RemoteRobot(Robot):
 
     def _command(self, command: JointCommand) -> None:
         self._plant.queue({"op": "command", "mode": command.mode.value,
-                           "values": command.values})
+                           "values": command.values}, command=True)
 
 
 class _RemoteCamera(Camera):
@@ -415,7 +426,7 @@ class _RemoteValves(PressureValve):
         return self._bits
 
     def _write_pressures(self, pressures: FloatArray) -> None:
-        self._plant.queue({"op": "pressures", "values": pressures})
+        self._plant.queue({"op": "pressures", "values": pressures}, command=True)
 
     def _read_pressures(self) -> PressureState:
         return wire_data.pressures_from_wire(self._plant.sensed()["pressures"])
@@ -434,5 +445,5 @@ class _RemoteGripper(Gripper):
         return bool(self._plant.sensed()["gripper"])
 
     def _set_active(self, active: bool) -> None:
-        self._plant.queue({"op": "gripper", "active": bool(active)})
+        self._plant.queue({"op": "gripper", "active": bool(active)}, command=True)
 

@@ -58,6 +58,7 @@ def describe_plant(plant: Plant, name: str) -> dict[str, Any]:
         devices["gripper"] = {"name": gripper.name}
     return {
         "plant": name, "class": type(plant).__name__, "stochastic": bool(plant.stochastic),
+        "truth_waits_for_step": bool(plant.truth_waits_for_step),
         "scene": sorted(plant.scene),
         "adjustable": {key: [a.unit, a.description, a.low, a.high]
                        for key, a in plant.adjustable.items()},
@@ -114,11 +115,13 @@ def frame_from_wire(data: Mapping[str, Any], cached: Frame | None) -> Frame:
     return cached
 
 
-def readings(plant: Plant, last_sequence: int | None) -> dict[str, Any]:
-    """Every device's reading now; the camera's image only when its frame is not
-    ``last_sequence`` (the client holds that one)."""
+def readings(plant: Plant, last_sequence: int | None, truth: bool) -> dict[str, Any]:
+    """Every device's reading now, and with ``truth`` the ground truth; the camera's image
+    only when its frame is not ``last_sequence`` (the client holds that one)."""
     devices = plant.devices
     out: dict[str, Any] = {"time": plant.time}
+    if truth:
+        out["truth"] = {k: np.asarray(v) for k, v in plant.truth().items()}
     if devices.robot is not None:
         state = devices.robot.read_state()
         out["joints"] = {"t": state.t, "q": state.q, "dq": state.dq}

@@ -199,7 +199,7 @@ class RigServer:
                 plant.step(float(op["dt"]))
             return None
         if name == "sense":
-            out = readings(plant, self._last_sequence)
+            out = readings(plant, self._last_sequence, op["truth"])
             if "frame" in out:
                 self._last_sequence = int(out["frame"]["sequence"])
             return out

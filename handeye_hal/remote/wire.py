@@ -8,9 +8,10 @@ without one) or, at the first op that fails, ``{"v": 1, "id": n, "error": {"kind
 message with another version, an unknown op, a missing, unexpected or mistyped argument is
 refused before anything runs (:class:`WireError`). docs/rigs.md lists them.
 
-Arrays travel as msgpack extension type 1 holding ``[dtype, shape, bytes]`` with the dtype
-one of :data:`DTYPES` (little-endian float64, int64, uint8, bool); floats are float64, so
-values arrive bit for bit. Nothing is pickled or evaluated: decoding builds only maps,
+Arrays travel as msgpack extension type 1: one byte for the dtype (its index in
+:data:`DTYPES`: little-endian float64, int64, uint8, bool), one for the number of axes,
+each size as a little-endian int64, then the data in C order; floats are float64, so values
+arrive bit for bit. Nothing is pickled or evaluated: decoding builds only maps,
 lists, strings, numbers and these arrays, and refuses a message larger than
 :data:`MAX_BYTES`.
 """
@@ -18,6 +19,7 @@ lists, strings, numbers and these arrays, and refuses a message larger than
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Mapping
 from typing import Any
 
@@ -43,17 +45,22 @@ class WireError(HandeyeError, ValueError):
     """A message that is not a well-formed message of this protocol version."""
 
 
+_CODES = {dtype: code for code, dtype in enumerate(DTYPES)}
+_HEADER = struct.Struct("<BB")  # dtype code, number of axes; then each size as "<q"
+
+
 def _default(value: Any) -> Any:
     if isinstance(value, np.ndarray):
-        array = np.ascontiguousarray(value)
+        array = value
         if array.dtype.kind == "f":
             array = array.astype("<f8", copy=False)
         elif array.dtype.kind in "iu" and array.dtype != np.uint8:
             array = array.astype("<i8", copy=False)
-        if array.dtype.str not in DTYPES:
+        code = _CODES.get(array.dtype.str)
+        if code is None:
             raise WireError(f"cannot send an array of dtype {array.dtype}")
-        return msgpack.ExtType(ARRAY_EXT, msgpack.packb(
-            [array.dtype.str, list(array.shape), array.tobytes()], use_bin_type=True))
+        header = _HEADER.pack(code, array.ndim) + struct.pack(f"<{array.ndim}q", *array.shape)
+        return msgpack.ExtType(ARRAY_EXT, header + np.ascontiguousarray(array).tobytes())
     if isinstance(value, np.floating):
         return float(value)
     if isinstance(value, np.integer):
@@ -64,20 +71,24 @@ def _default(value: Any) -> Any:
 
 
 def _ext_hook(code: int, data: bytes) -> Any:
+    """An array: dtype code and number of axes (one byte each), the sizes (int64 each),
+    then the data, C order."""
     if code != ARRAY_EXT:
         raise WireError(f"unknown extension type {code}")
-    try:
-        dtype, shape, raw = msgpack.unpackb(data, raw=False, strict_map_key=True)
-    except (ValueError, TypeError, msgpack.UnpackException) as exc:
-        raise WireError(f"an array that does not decode: {exc}") from exc
-    if dtype not in DTYPES:
-        raise WireError(f"an array of dtype {dtype!r}; expected one of {', '.join(DTYPES)}")
-    if not (isinstance(shape, list) and all(isinstance(n, int) and n >= 0 for n in shape)):
-        raise WireError(f"an array of shape {shape!r}; expected a list of sizes")
-    if not isinstance(raw, bytes) or len(raw) != math.prod(shape) * np.dtype(dtype).itemsize:
-        raise WireError(f"an array of shape {shape} and dtype {dtype} with "
-                        f"{len(raw) if isinstance(raw, bytes) else 'no'} bytes of data")
-    return np.frombuffer(raw, dtype=dtype).reshape(shape).copy()
+    if len(data) < _HEADER.size:
+        raise WireError("an array without its header")
+    kind, ndim = _HEADER.unpack_from(data)
+    if kind >= len(DTYPES):
+        raise WireError(f"an array of dtype code {kind}; expected one of {', '.join(DTYPES)}")
+    start = _HEADER.size + 8 * ndim
+    if len(data) < start:
+        raise WireError(f"an array of {ndim} axes without their sizes")
+    shape = struct.unpack_from(f"<{ndim}q", data, _HEADER.size)
+    dtype = np.dtype(DTYPES[kind])
+    if any(n < 0 for n in shape) or len(data) - start != math.prod(shape) * dtype.itemsize:
+        raise WireError(f"an array of shape {shape} and dtype {dtype.str} with "
+                        f"{len(data) - start} bytes of data")
+    return np.frombuffer(data, dtype=dtype, offset=start).reshape(shape).copy()
 
 
 def encode(message: Mapping[str, Any]) -> bytes:
@@ -119,7 +130,7 @@ OPS: dict[str, dict[str, tuple[type, ...]]] = {
     "hello": {"client": (str,), "mode": (str,)},
     "reset": {"seed": (int, Optional)},
     "step": {"dt": Number},
-    "sense": {},
+    "sense": {"truth": (bool,)},
     "command": {"mode": (str,), "values": (Array,)},
     "pressures": {"values": (Array,)},
     "gripper": {"active": (bool,)},

@@ -223,6 +223,8 @@ class FakeArmPlant(Plant):
         Distance from a position set-point at which a joint stops on it [rad].
     """
 
+    truth_waits_for_step = True  # set-points act on the next step
+
     def __init__(self, *, joints: int = 2, time_constant: Seconds = 0.2,
                  joint_range: Radians = 1.5, max_velocity: RadiansPerSecond = 3.0,
                  valves: bool = False, supply: Pascals = 5e5,

@@ -87,7 +87,9 @@ def test_a_served_softarm_gives_the_pid_run_bit_for_bit(tmp_path):
     same_run(local, remote)
     manifest = json.loads((remote.directory / "manifest.json").read_text())
     assert manifest["plant"]["served"] == "softarm"
-    assert manifest["plant"]["requests"] >= 2 * remote.ticks  # two round trips a tick
+    # one round trip a tick: the SoftArm's truth waits for its step, so it comes with the
+    # readings (and the commands with the next step)
+    assert remote.ticks <= manifest["plant"]["requests"] <= remote.ticks + 5
     assert manifest["plant"]["late"] == 0
 
 
@@ -103,6 +105,8 @@ def test_oscar_positioning_through_a_served_rig_is_the_in_process_run(tmp_path):
             [*short, f'plant = {{ name = "remote", endpoint = "{server.endpoint}" }}']),
             tmp_path / "remote", progress=False)
     same_run(local, remote)
+    requests = json.loads((remote.directory / "manifest.json").read_text())["plant"]
+    assert requests["requests"] >= 2 * remote.ticks  # its truth changes with a command
 
 
 def test_one_master_at_a_time_and_the_next_after_a_goodbye():
@@ -209,7 +213,7 @@ def test_the_server_refuses_garbage_and_other_versions_and_goes_on():
                 assert client.poll(5000)
                 reply = decode(client.recv())
                 assert message in reply["error"]["message"], reply
-            client.send(encode({"id": 6, "ops": [{"op": "sense"}]}))  # before hello
+            client.send(encode({"id": 6, "ops": [{"op": "sense", "truth": False}]}))  # no hello
             assert client.poll(5000)
             assert "begin with hello" in decode(client.recv())["error"]["message"]
             client.send(msgpack.packb({"v": 2, "id": 7, "ops": [{"op": "time"}]}))
@@ -281,3 +285,18 @@ def test_a_served_rig_binds_loopback_unless_told(tmp_path):
         server.terminate()
         server.wait(timeout=10)
         server.stdout.close()
+
+
+def test_a_plant_that_says_its_truth_waits_for_its_step_is_held_to_it():
+    """OSCAR draws joint 5's error with each set-point, which moves the tool at once: it
+    must not claim it (and so costs a served run its second round trip a tick)."""
+    from handeye_hal.testing import check_plant
+    from handeye_plants.oscar import OscarPlant
+
+    class Claiming(OscarPlant):
+        truth_waits_for_step = True
+
+    report = check_plant(Claiming)
+    assert not report.ok
+    assert any("a command changed tool_position" in problem for problem in report.problems)
+    assert not OscarPlant.truth_waits_for_step

@@ -43,6 +43,22 @@ def drive(plant: Plant, steps: int, dt: float) -> list[np.ndarray]:
     return sensed
 
 
+def _command_elsewhere(plant: Plant) -> None:
+    """Commands unlike :func:`drive`'s: other pressures, another pose, the gripper
+    switched."""
+    devices = plant.devices
+    if devices.valves is not None:
+        low, high = devices.valves.pressure_range
+        devices.valves.set_pressures(np.full(devices.valves.n_channels, low + 0.1 * (high - low)))
+    robot = devices.robot
+    if robot is not None and CommandMode.POSITION in robot.command_modes:
+        limits = robot.joint_limits
+        robot.command(JointCommand(CommandMode.POSITION, 0.8 * limits.lower
+                                   + 0.2 * limits.upper))
+    if devices.gripper is not None:
+        devices.gripper.set_active(not devices.gripper.active)
+
+
 def _snapshot(plant: Plant) -> dict[str, np.ndarray]:
     return {k: np.array(v, dtype=float) for k, v in plant.get_state().items()}
 
@@ -136,6 +152,15 @@ def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25)
                                   plant.truth())
             for key, value in values.items():
                 require(bool(np.all(np.isfinite(value))), f"truth {key!r} not finite")
+        if plant.truth_waits_for_step:
+            with report.check("commands change truth() only when the plant steps"):
+                before = {k: np.array(v, dtype=float) for k, v in plant.truth().items()}
+                _command_elsewhere(plant)
+                after = {k: np.array(v, dtype=float) for k, v in plant.truth().items()}
+                changed = [k for k in before if not np.array_equal(before[k], after[k],
+                                                                    equal_nan=True)]
+                require(not changed, f"says truth_waits_for_step, but a command changed "
+                        f"{', '.join(changed)} at once")
         with report.check("poses() are rigid transforms (4, 4)"):
             for name, pose in plant.poses().items():
                 pose = np.asarray(pose, dtype=float)

@@ -87,6 +87,8 @@ class SoftArmPlant(Plant):
         benchmark's baseline); both give the same results.
     """
 
+    truth_waits_for_step = True  # set-points act on the next step
+
     def __init__(
         self,
         *,

@@ -71,6 +71,8 @@ class SoftManipulatorPlant(Plant):
         The body's twist with pressure, and the camera's effects.
     """
 
+    truth_waits_for_step = True  # set-points act on the next step
+
     scene = frozenset({"project_view"})
     adjustable = MappingProxyType({
         "payload": Adjustable("kg", "mass at the tip, reached at payload_rate", 0.0, 0.03),
