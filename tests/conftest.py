@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 import weakref
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from handeye_hal.lifecycle import Lifecycle
@@ -91,3 +93,27 @@ def wait_until(condition: Callable[[], bool], timeout: float = 20.0) -> bool:
             return False
         time.sleep(0.01)
     return True
+
+
+@contextlib.contextmanager
+def controller_on_fake_rig(factory, seed: int = 1, joints: int = 3):  # type: ignore[no-untyped-def]
+    """A controller class built on the conformance checker's fake rig for it (devices
+    active, its perception reset) and reset with ``seed``; closed with its plant after."""
+    from handeye_hal.testing.conformance.controllers import perception_for, rig_for
+
+    spec = getattr(factory, "conformance", {})
+    plant = rig_for(factory.requires, int(spec.get("joints", joints)))
+    controller = None
+    try:
+        for device in plant.devices.present().values():
+            device.activate()
+        perception = perception_for(spec.get("perception", {}))
+        camera = plant.devices.camera
+        perception.reset(camera.intrinsics if camera else None, np.random.default_rng(0))
+        controller = factory(plant.devices.describe(0.02, perception.signals()))
+        controller.reset(np.random.default_rng(seed))
+        yield controller
+    finally:
+        if controller is not None:
+            controller.close()
+        plant.close()

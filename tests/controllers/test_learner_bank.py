@@ -14,7 +14,8 @@ from handeye_controllers.learning.storage import load_arrays, save_arrays
 from handeye_controllers.local_network import LocalNetworkController
 from handeye_controllers.ttc.controller import TimeToContactController
 from handeye_hal.errors import ConfigError
-from handeye_hal.testing.conformance.controllers import perception_for, rig_for
+
+from ..conftest import controller_on_fake_rig
 
 NETWORK = Network(2, 3, 1)
 
@@ -101,22 +102,8 @@ def test_a_state_that_does_not_fit_is_refused_before_anything_changes():
         assert len(learner.memory) == 0
 
 
-def built(factory, joints=3):
-    spec = factory.conformance if hasattr(factory, "conformance") else {}
-    plant = rig_for(factory.requires, int(spec.get("joints", joints)))
-    for device in plant.devices.present().values():
-        device.activate()
-    perception = perception_for(spec.get("perception", {}))
-    camera = plant.devices.camera
-    perception.reset(camera.intrinsics if camera else None, np.random.default_rng(0))
-    controller = factory(plant.devices.describe(0.02, perception.signals()))
-    controller.reset(np.random.default_rng(1))
-    return plant, controller
-
-
 def test_a_time_to_contact_state_saved_before_the_bank_loads(tmp_path):
-    plant, controller = built(TimeToContactController)
-    try:
+    with controller_on_fake_rig(TimeToContactController) as controller:
         n_inputs, n_weights = controller.network.n_inputs, controller.network.n_weights
         weights = np.linspace(-1, 1, n_weights)
         x = np.random.default_rng(2).normal(size=(7, n_inputs))
@@ -129,14 +116,10 @@ def test_a_time_to_contact_state_saved_before_the_bank_loads(tmp_path):
         assert description["layout"] == "learner-bank/1"
         np.testing.assert_array_equal(arrays["l0.weights"], weights)
         np.testing.assert_array_equal(arrays["l0.x"], x)
-    finally:
-        controller.close()
-        plant.close()
 
 
 def test_a_local_network_state_saved_before_the_bank_loads(tmp_path):
-    plant, controller = built(LocalNetworkController, joints=2)
-    try:
+    with controller_on_fake_rig(LocalNetworkController, joints=2) as controller:
         controller.save_learned(tmp_path / "new")
         description, arrays = load_arrays(tmp_path / "new")
         old = {k: v for k, v in arrays.items() if not k.endswith(".quality")}
@@ -147,15 +130,12 @@ def test_a_local_network_state_saved_before_the_bank_loads(tmp_path):
         controller.save_learned(tmp_path / "again")
         _, again = load_arrays(tmp_path / "again")
         np.testing.assert_array_equal(again["j0.l0.weights"], 0.25)
-    finally:
-        controller.close()
-        plant.close()
 
 
 def test_the_icann_controller_saves_and_loads_its_learned_state(tmp_path):
-    plant, controller = built(EyeInHand2DController)
-    other_plant, other = built(EyeInHand2DController)
-    try:
+    with controller_on_fake_rig(EyeInHand2DController) as controller, \
+            controller_on_fake_rig(EyeInHand2DController) as other, \
+            controller_on_fake_rig(TimeToContactController) as ttc:
         bank = controller.bank
         for k in range(5):
             bank.add(np.array([0.1 * k, -0.1, 0.2]), np.array([0.01 * k, 0.0]))
@@ -164,15 +144,6 @@ def test_the_icann_controller_saves_and_loads_its_learned_state(tmp_path):
         other.load_learned(tmp_path / "icann")
         np.testing.assert_array_equal(other.bank.weights(), bank.weights())
         assert len(other.bank.driving.memory) == 5
+        ttc.save_learned(tmp_path / "ttc")
         with pytest.raises(ConfigError, match="'time-to-contact'"):
-            ttc_plant, ttc = built(TimeToContactController)
-            try:
-                ttc.save_learned(tmp_path / "ttc")
-            finally:
-                ttc.close()
-                ttc_plant.close()
             other.load_learned(tmp_path / "ttc")
-    finally:
-        for c, p in ((controller, plant), (other, other_plant)):
-            c.close()
-            p.close()

@@ -9,7 +9,8 @@ from handeye_controllers.eye_in_hand_2d import EyeInHand2DController
 from handeye_controllers.learning.storage import load_arrays
 from handeye_controllers.local_network import LocalNetworkController
 from handeye_controllers.ttc.controller import TimeToContactController
-from handeye_hal.testing.conformance.controllers import perception_for, rig_for
+
+from ..conftest import controller_on_fake_rig
 
 
 def saved_weights(controller, directory):
@@ -22,24 +23,12 @@ def saved_weights(controller, directory):
 
 
 def initial_weights(factory, seed, tmp_path):
-    spec = factory.conformance if hasattr(factory, "conformance") else {}
-    plant = rig_for(factory.requires, int(spec.get("joints", 3)))
-    try:
-        for device in plant.devices.present().values():
-            device.activate()
-        perception = perception_for(spec.get("perception", {}))
-        camera = plant.devices.camera
-        perception.reset(camera.intrinsics if camera else None, np.random.default_rng(0))
-        controller = factory(plant.devices.describe(0.02, perception.signals()))
-        controller.reset(np.random.default_rng(seed))
+    with controller_on_fake_rig(factory, seed) as controller:
         weights = saved_weights(controller, tmp_path / f"{seed}-first")
         controller.reset(np.random.default_rng(seed + 100))  # a later reset keeps them
         again = saved_weights(controller, tmp_path / f"{seed}-again")
         np.testing.assert_array_equal(weights, again)
-        controller.close()
         return weights
-    finally:
-        plant.close()
 
 
 @pytest.mark.parametrize("factory", [LocalNetworkController, EyeInHandController,
