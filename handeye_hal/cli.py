@@ -37,7 +37,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from handeye_hal.runner import run_scenario
     from handeye_hal.scenario import load_scenario
 
-    overrides = [*args.set, *(["recording.mcap=true"] if args.mcap else [])]
+    overrides = [*args.set, *(["recording.mcap=true"] if args.mcap else []),
+                 *([f'recording.live="{args.live}"'] if args.live else [])]
     scenario = load_scenario(args.scenario, overrides, seed=args.seed)
     if args.out is not None and not args.out.strip():
         raise ConfigError("--out: expected a run directory, got an empty string")
@@ -190,6 +191,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--realtime", action="store_true", help="pace the loop to wall-clock time")
     run.add_argument("--mcap", action="store_true",
                      help="also write run.mcap (signals, frames, poses; extra `recording`)")
+    run.add_argument("--live", nargs="?", const="127.0.0.1:8765", metavar="HOST:PORT",
+                     help="stream run.mcap's channels live for Foxglove (WebSocket, default "
+                          "127.0.0.1:8765; extra `live`)")
     run.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     run.add_argument("--learned", metavar="DIR",
                      help="start the controller from a learned state an earlier run saved "

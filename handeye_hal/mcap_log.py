@@ -58,11 +58,15 @@ class McapLog:
         Bytes per chunk: what a killed writer can lose at most.
     poses : callable, optional
         The plant's named poses now (name -> (4, 4) [m]), read by :meth:`record` every tick.
+    live : str
+        ``HOST:PORT`` to stream the same channels on, live, over the Foxglove WebSocket
+        protocol (extra ``live``: foxglove-sdk); empty: none. :attr:`live_url` names it.
     """
 
     def __init__(self, path: Path, signals: Sequence[Signal], config: str, *,
                  chunk_size: int = 256 * 1024,
-                 poses: Callable[[], Mapping[str, FloatArray]] | None = None) -> None:
+                 poses: Callable[[], Mapping[str, FloatArray]] | None = None,
+                 live: str = "") -> None:
         self._poses = poses
         try:
             import cv2  # noqa: F401 (the writer needs both)
@@ -73,12 +77,21 @@ class McapLog:
         Path(path).open("wb").close()  # a path we cannot write fails here, not mid-run
         # each signal's name and its value when a tick lacks it (NaN of its shape)
         self._layout = [(s.name, np.full(tuple(s.shape), np.nan)) for s in signals]
+        if live:
+            try:
+                import foxglove  # noqa: F401 (the writer serves the live view)
+            except ImportError as exc:
+                raise ConfigError("the live view needs foxglove-sdk: pip install "
+                                  "'handeye-hal[live]'", path="recording.live") from exc
         self._process = subprocess.Popen(
-            [sys.executable, "-m", "handeye_hal.mcap_writer", str(path)],
-            stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-            start_new_session=True,
+            [sys.executable, "-m", "handeye_hal.mcap_writer", str(path),
+             *(["--live", live] if live else [])],
+            stdin=subprocess.PIPE, stdout=subprocess.PIPE if live else subprocess.DEVNULL,
+            stderr=subprocess.PIPE, start_new_session=True,
             bufsize=0)  # records go straight to the pipe: a frame is not copied twice
         _widen(self._process.stdin)
+        self.live_url = self._live_url() if live else ""
+        """``ws://HOST:PORT`` of the live view, or empty."""
         self._error: str | None = None
         self._sequence = -1
         self._pose_names: tuple[str, ...] = ()
@@ -86,6 +99,21 @@ class McapLog:
         header = {"chunk_size": chunk_size, "config": config,
                   "signals": [[s.name, list(s.shape), s.unit, s.description] for s in signals]}
         self._send(b"H", 0.0, json.dumps(header).encode())
+
+    def _live_url(self) -> str:
+        """The writer's first line: where its live server listens."""
+        stdout = self._process.stdout
+        assert stdout is not None
+        line = stdout.readline().decode(errors="replace").strip()
+        stdout.close()
+        if not line.startswith("live ws://"):
+            self._process.wait(timeout=10)
+            assert self._process.stderr is not None
+            tail = self._process.stderr.read()[-1000:].decode(errors="replace").strip()
+            raise ConfigError(f"the live view could not start: "
+                              f"{tail.splitlines()[-1] if tail else 'the writer exited'}",
+                              path="recording.live")
+        return line.removeprefix("live ")
 
     def _send(self, kind: bytes, t: float, *parts: bytes | memoryview) -> None:
         """One record; its payload given in parts, written without joining them."""

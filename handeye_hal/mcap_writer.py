@@ -7,6 +7,11 @@ interpreter (measured: a writer thread made the OSCAR positioning run 1.4-1.6× 
 When its input ends without the closing record (the run was killed), it still finishes
 the file, so it stays seekable.
 
+With ``--live HOST:PORT`` it also serves every message it writes, on the same topics with
+the same schemas and the same JSON, over the Foxglove WebSocket protocol (foxglove-sdk):
+one encoder for the file and the live view. It prints ``live ws://HOST:PORT`` once the
+server listens (port 0: the port it got).
+
 A record: kind (1 byte), time [s] (float64), payload length (uint32), payload.
 ``H`` JSON header (signals, config, chunk size); ``S`` the tick's signals (float64, the
 header's layout); ``F`` a camera frame (uint32 height, width, channels, then the pixels);
@@ -106,9 +111,11 @@ _SCHEMA_OF = {"/camera": "foxglove.CompressedImage", "/tf": "foxglove.FrameTrans
 class _Writer:
     """Turns the records into the file's channels and messages."""
 
-    def __init__(self, path: str, header: dict[str, Any]) -> None:
+    def __init__(self, path: str, header: dict[str, Any], live: Any = None) -> None:
         from mcap.writer import Writer
 
+        self._live = live  # a foxglove.Context the live server sends, or None
+        self._live_channels: dict[str, Any] = {}
         self._file = open(path, "wb")  # noqa: SIM115 (closed in finish)
         self._writer = Writer(self._file, chunk_size=int(header["chunk_size"]))
         self._writer.start(profile="", library="handeye-hal")
@@ -126,8 +133,14 @@ class _Writer:
         self._pose_names: list[str] = []
 
     def _channel(self, topic: str, name: str, schema: dict[str, Any]) -> int:
-        schema_id = self._writer.register_schema(name=name, encoding="jsonschema",
-                                                 data=json.dumps(schema).encode())
+        data = json.dumps(schema).encode()
+        schema_id = self._writer.register_schema(name=name, encoding="jsonschema", data=data)
+        if self._live is not None:
+            import foxglove
+
+            self._live_channels[topic] = foxglove.Channel(
+                topic, schema=foxglove.Schema(name=name, encoding="jsonschema", data=data),
+                message_encoding="json", context=self._live)
         return self._writer.register_channel(topic=topic, message_encoding="json",
                                              schema_id=schema_id)
 
@@ -136,8 +149,11 @@ class _Writer:
             name = _SCHEMA_OF[topic]
             self._channels[topic] = self._channel(topic, name, SCHEMAS[name])
         ns = round(t * 1e9)
-        self._writer.add_message(self._channels[topic], log_time=ns, publish_time=ns,
-                                 data=json.dumps(message, separators=(",", ":")).encode())
+        data = json.dumps(message, separators=(",", ":")).encode()
+        self._writer.add_message(self._channels[topic], log_time=ns, publish_time=ns, data=data)
+        live = self._live_channels.get(topic)
+        if live is not None:
+            live.log(data, log_time=ns)
 
     def record(self, kind: bytes, t: float, payload: bytes) -> None:
         if kind == b"S":
@@ -198,7 +214,17 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("SIGINT", "SIGTERM", "SIGHUP", "SIGQUIT"):
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), signal.SIG_IGN)
-    path = (argv if argv is not None else sys.argv[1:])[0]
+    args = argv if argv is not None else sys.argv[1:]
+    path = args[0]
+    live, server = None, None
+    if len(args) == 3 and args[1] == "--live":
+        import foxglove
+
+        host, _, port = args[2].rpartition(":")
+        live = foxglove.Context()
+        server = foxglove.start_server(name="handeye-hal run", host=host, port=int(port),
+                                       context=live)
+        print(f"live ws://{host}:{server.port}", flush=True)
     stream = sys.stdin.buffer
     writer: _Writer | None = None
     while (head := _read(stream, HEADER.size)) is not None:
@@ -207,13 +233,15 @@ def main(argv: list[str] | None = None) -> int:
         if payload is None:
             break  # cut off mid-record: the run died
         if kind == b"H":
-            writer = _Writer(path, json.loads(payload))
+            writer = _Writer(path, json.loads(payload), live)
         elif kind == b"E":
             break
         elif writer is not None:
             writer.record(kind, t, payload)
     if writer is not None:
         writer.finish()
+    if server is not None:
+        server.stop()
     return 0
 
 

@@ -144,8 +144,13 @@ def run_scenario(
             if scenario.recording.mcap:
                 mcap = McapLog(directory / "run.mcap", session.signals,
                                (directory / "config.toml").read_text(),
-                               poses=rig.plant.poses if rig.plant else None)
+                               poses=rig.plant.poses if rig.plant else None,
+                               live=scenario.recording.live)
                 session.sinks.append(mcap)
+                if mcap.live_url:
+                    log.warning("live view on %s (Foxglove: Open connection, Foxglove "
+                                "WebSocket)", mcap.live_url)
+                    recorder.update_manifest(live=mcap.live_url)
             with _progress(scenario, progress) as bar, between_ticks() as pending:
                 clock.start()
                 for _ in range(scenario.n_ticks):

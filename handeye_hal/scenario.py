@@ -75,11 +75,16 @@ class RecordingConfig:
         time]; every row reaches the OS as soon as it is recorded.
     mcap : bool
         Also write ``run.mcap`` (signals, camera frames, poses, CAN frames; docs/recording.md).
+    live : str
+        Also stream ``run.mcap``'s channels live, over the Foxglove WebSocket protocol, on
+        this ``HOST:PORT`` (e.g. ``127.0.0.1:8765``; port 0: any free port); empty: no live
+        view. Implies ``mcap``.
     """
 
     plots: bool = True
     flush_interval: float = 0.5
     mcap: bool = False
+    live: str = ""
 
 
 @dataclass(frozen=True)
@@ -185,13 +190,22 @@ def _top_level(
     """Schema of the scenario's top-level keys (plug-in tables are handled apart)."""
 
 
-def _recording(*, plots: bool = True, flush_interval: Seconds = 0.5, mcap: bool = False
-               ) -> None:
+def _recording(*, plots: bool = True, flush_interval: Seconds = 0.5, mcap: bool = False,
+               live: str = "") -> None:
     """Schema of the ``[recording]`` table."""
 
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
 _SECTIONS = ("plant", "drivers", "controller", "task", "recording", "events", "perception")
+
+
+def split_address(address: str, path: str) -> tuple[str, int]:
+    """``HOST:PORT`` as (host, port), refused in one line unless it is one."""
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ConfigError(f"expected HOST:PORT (e.g. 127.0.0.1:8765), got {address!r}",
+                          path=path)
+    return host, int(port)
 
 
 def load_scenario(
@@ -298,6 +312,9 @@ def parse_scenario(
     recording = RecordingConfig(**bind_parameters(_recording, recording_raw, path="recording"))
     if recording.flush_interval <= 0:
         raise ConfigError("must be > 0 s", path="recording.flush_interval")
+    if recording.live:
+        split_address(recording.live, "recording.live")
+        recording = dataclasses.replace(recording, mcap=True)
     plant_class = registry.load("plants", plant.name) if plant is not None else None
     events = parse_events(raw.get("events", []), fields["duration"], plant_class)
     perception = _perception(raw.get("perception", {}), registry)
