@@ -17,6 +17,7 @@ from pathlib import Path
 from handeye_hal.files import write_text_atomic
 from handeye_hal.plotting import plot_standard
 from handeye_hal.runlog import RunLog
+from handeye_hal.shadows import shadow_metrics, shadow_plot
 from handeye_hal.signals import qualified
 from handeye_hal.task import STANDARD_SIGNALS, Task
 
@@ -35,8 +36,10 @@ def task_view(task: Task, run_log: RunLog) -> RunLog:
 
 
 def score(task: Task, run_log: RunLog) -> dict[str, float]:
-    """The task's metrics of a log, reading only the signals the task may read."""
-    return {k: float(v) for k, v in task.metrics(task_view(task, run_log)).items()}
+    """The task's metrics of a log, reading only the signals the task may read, and the
+    shadows' divergence (:func:`~handeye_hal.shadows.shadow_metrics`) where it has some."""
+    metrics = {k: float(v) for k, v in task.metrics(task_view(task, run_log)).items()}
+    return {**metrics, **shadow_metrics(run_log)}
 
 
 def write_metrics(directory: Path, metrics: Mapping[str, float]) -> None:
@@ -70,6 +73,7 @@ def write_products(task: Task, run_log: RunLog, directory: Path, title: str,
     if plots and run_log.rows > 1:
         try:
             plot_standard(run_log, directory / "plots", title)
+            shadow_plot(run_log, directory / "plots", title)
             task.plot(run_log, directory / "plots")
         except Exception as exc:
             log.warning("plotting failed: %s", exc, extra=extra)

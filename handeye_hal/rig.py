@@ -22,7 +22,8 @@ from handeye_hal.perception import Perception
 from handeye_hal.plant import DeviceSet, Plant, Steppable
 from handeye_hal.references import check_needs
 from handeye_hal.registry import Registry, default_registry
-from handeye_hal.scenario import PluginConfig, Scenario
+from handeye_hal.scenario import PluginConfig, Scenario, ShadowConfig
+from handeye_hal.shadows import Broadcast, Shadow
 from handeye_hal.signal_families import check_family
 from handeye_hal.task import Task
 from handeye_hal.types import RigDescription
@@ -70,11 +71,16 @@ class Rig:
     task: Task
     rngs: dict[str, np.random.Generator] = field(default_factory=dict)
     """The generators handed to the controller, the task and the perception stage."""
+    shadows: list[Shadow] = field(default_factory=list)
+    """Rigs driven beside this one (:mod:`handeye_hal.shadows`); ``plant`` is then a
+    :class:`~handeye_hal.shadows.Broadcast` of the primary and their plants."""
 
     def steppables(self) -> list[Steppable]:
-        """What advances with the simulated clock: the plant, then lock-step drivers."""
+        """What advances with the simulated clock: the plant, then lock-step drivers, then
+        each shadow's."""
         plant: list[Steppable] = [self.plant] if self.plant else []
-        return plant + [d for d in self.drivers if isinstance(d, Steppable)]
+        return plant + [d for d in self.drivers if isinstance(d, Steppable)] + [
+            item for shadow in self.shadows for item in shadow.steppables()]
 
     def release_hardware(self) -> None:
         """Close the drivers, the devices and the plant (idempotent): first thing after the
@@ -82,7 +88,8 @@ class Rig:
         out the run's products and faulting on a silent host."""
         self._close_all([*(d.close for d in self.drivers),
                          *(dev.close for dev in self.devices.present().values()),
-                         *([self.plant.close] if self.plant else [])])
+                         *([self.plant.close] if self.plant else []),
+                         *(c for shadow in self.shadows for c in shadow.closers())])
 
     def close(self) -> None:
         """Close the controller (its learners) and release the hardware; idempotent."""
@@ -103,41 +110,83 @@ class Rig:
 
 def build(scenario: Scenario, *, registry: Registry | None = None,
           run_directory: Any = None) -> Rig:
-    """Build and activate plant, drivers, devices, perception, controller and task."""
+    """Build and activate plant, drivers, devices, perception, controller and task, and the
+    scenario's shadows beside them."""
     registry = registry or default_registry
-    plant: Plant | None = None
-    drivers: list[Driver] = []
-    devices = DeviceSet()
     opened: list[Any] = []
     try:
-        if scenario.plant is not None:
-            plant = construct(scenario.plant, "plant", registry)
-            opened.append(plant)
-            plant.reset(plant_seed(scenario.seed))
-            devices = plant.devices
-        for i, config in enumerate(scenario.drivers):
-            driver = construct(config, f"drivers[{i}]", registry)
-            opened.append(driver)
-            if run_directory is not None:
-                driver.attach_run_directory(run_directory)
-            drivers.append(driver)
-            devices = devices.overridden_by(driver.devices)
-        perceivers = {label: construct(config, f"perception.{label}", registry)
-                      for label, config in scenario.perception.items()}
-        if perceivers and devices.camera is None:
+        plant, drivers, devices = _parts(scenario.plant, scenario.drivers, "", scenario.seed,
+                                         registry, run_directory, opened)
+        if scenario.perception and devices.camera is None:
             raise ConfigError("the scenario has perceivers but the rig has no camera; remove "
                               "the [perception] tables or choose a rig with a camera",
                               path="perception")
-        return assemble(
-            plant, devices, Perception(perceivers), scenario.period,
+        shadows = [_shadow(config, f"shadows[{i}].", scenario, registry, run_directory,
+                           opened) for i, config in enumerate(scenario.shadows)]
+        if shadows and plant is not None:
+            plant = Broadcast(plant, [s.plant for s in shadows if s.plant is not None])
+        rig = assemble(
+            plant, devices, _perception(scenario, registry), scenario.period,
             lambda description: construct(scenario.controller, "controller", registry,
                                           description),
             lambda: construct(scenario.task, "task", registry), scenario.seed,
             drivers=drivers)
+        rig.shadows = shadows
+        return rig
     except BaseException:
         for item in reversed(opened):
             item.close()
         raise
+
+
+def _parts(plant_config: PluginConfig | None, driver_configs: Sequence[PluginConfig],
+           where: str, seed: int, registry: Registry, run_directory: Any,
+           opened: list[Any]) -> tuple[Plant | None, list[Driver], DeviceSet]:
+    """A rig's plant (reset) and drivers, and the devices they give, each added to
+    ``opened`` as it is built."""
+    plant: Plant | None = None
+    drivers: list[Driver] = []
+    devices = DeviceSet()
+    if plant_config is not None:
+        plant = construct(plant_config, f"{where}plant", registry)
+        opened.append(plant)
+        plant.reset(plant_seed(seed))
+        devices = plant.devices
+    for i, config in enumerate(driver_configs):
+        driver = construct(config, f"{where}drivers[{i}]", registry)
+        opened.append(driver)
+        if run_directory is not None:
+            driver.attach_run_directory(run_directory)
+        drivers.append(driver)
+        devices = devices.overridden_by(driver.devices)
+    return plant, drivers, devices
+
+
+def _perception(scenario: Scenario, registry: Registry) -> Perception:
+    return Perception({label: construct(config, f"perception.{label}", registry)
+                       for label, config in scenario.perception.items()})
+
+
+def _shadow(config: ShadowConfig, where: str, scenario: Scenario, registry: Registry,
+            run_directory: Any, opened: list[Any]) -> Shadow:
+    """A shadow rig, its devices active and its perception (the primary's perceivers,
+    built anew) reset on the perception stream the primary's gets."""
+    plant, drivers, devices = _parts(config.plant, config.drivers, where, scenario.seed,
+                                     registry, run_directory, opened)
+    for device in devices.present().values():
+        opened.append(device)
+        device.activate()
+    perception = _perception(scenario, registry)
+    if perception.perceivers and devices.camera is None:
+        raise ConfigError("the scenario has perceivers but this shadow has no camera",
+                          path=where.rstrip("."))
+    _reset_perception(perception, devices, scenario.seed)
+    return Shadow(config.name, plant, drivers, devices, perception)
+
+
+def _reset_perception(perception: Perception, devices: DeviceSet, seed: int) -> None:
+    perception.reset(devices.camera.intrinsics if devices.camera else None,
+                     np.random.default_rng(seed_streams(seed)["perception"]))
 
 
 def assemble(plant: Plant | None, devices: DeviceSet, perception: Perception, period: float,
@@ -196,3 +245,5 @@ def reset(rig: Rig, seed: int) -> None:
     rig.perception.reset(camera.intrinsics if camera else None, rig.rngs["perception"])
     rig.controller.reset(rig.rngs["controller"])
     rig.task.reset(rig.description, rig.rngs["task"], rig.plant, rig.perception)
+    for shadow in rig.shadows:  # their plants were reset with the primary (Broadcast)
+        _reset_perception(shadow.perception, shadow.devices, seed)

@@ -49,7 +49,8 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-__all__ = ["Event", "PluginConfig", "RecordingConfig", "Scenario", "apply_overrides",
+__all__ = ["Event", "PluginConfig", "RecordingConfig", "Scenario", "ShadowConfig",
+           "apply_overrides",
            "load_scenario", "parse_scenario"]
 
 
@@ -88,6 +89,25 @@ class RecordingConfig:
 
 
 @dataclass(frozen=True)
+class ShadowConfig:
+    """A rig beside the primary one: it gets every command, every scene change and every
+    event the primary gets, and its divergence from the primary is logged and scored.
+
+    Attributes
+    ----------
+    name : str
+        Its label (``shadow.<name>.*`` in the log).
+    plant : PluginConfig or None
+    drivers : tuple of PluginConfig
+        Devices that replace the shadow plant's (or, without a plant, all of them).
+    """
+
+    name: str
+    plant: PluginConfig | None = None
+    drivers: tuple[PluginConfig, ...] = ()
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A validated scenario; every time is in seconds.
 
@@ -111,6 +131,8 @@ class Scenario:
         Changes to the plant during the run, in time order.
     perception : mapping of str to PluginConfig
         The perceivers of the perceive stage, by label.
+    shadows : tuple of ShadowConfig
+        Rigs driven beside the primary one (``[[shadows]]``; docs/rigs.md).
     source : Path or None
         The file the scenario was read from.
     """
@@ -129,6 +151,7 @@ class Scenario:
     events: tuple[Event, ...] = ()
     perception: Mapping[str, PluginConfig] = field(
         default_factory=lambda: MappingProxyType({}))
+    shadows: tuple[ShadowConfig, ...] = ()
     source: Path | None = None
 
     @property
@@ -157,6 +180,12 @@ class Scenario:
                             "flush_interval": self.recording.flush_interval}
         if self.events:
             out["events"] = [{"at": e.at, "set": dict(e.changes)} for e in self.events]
+        if self.shadows:
+            out["shadows"] = [
+                {"name": shadow.name,
+                 **({"plant": _plugin_dict(shadow.plant)} if shadow.plant else {}),
+                 **({"drivers": [_plugin_dict(d) for d in shadow.drivers]}
+                    if shadow.drivers else {})} for shadow in self.shadows]
         return out
 
 
@@ -196,7 +225,8 @@ def _recording(*, plots: bool = True, flush_interval: Seconds = 0.5, mcap: bool 
 
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
-_SECTIONS = ("plant", "drivers", "controller", "task", "recording", "events", "perception")
+_SECTIONS = ("plant", "drivers", "controller", "task", "recording", "events", "perception",
+             "shadows")
 
 
 def split_address(address: str, path: str) -> tuple[str, int]:
@@ -318,11 +348,45 @@ def parse_scenario(
     plant_class = registry.load("plants", plant.name) if plant is not None else None
     events = parse_events(raw.get("events", []), fields["duration"], plant_class)
     perception = _perception(raw.get("perception", {}), registry)
+    shadows = _shadows(raw.get("shadows", []), registry)
     return Scenario(
         plant=plant, drivers=drivers, controller=controller, task=task,
         recording=recording, events=events, perception=MappingProxyType(perception),
-        source=source, **fields,
+        shadows=shadows, source=source, **fields,
     )
+
+
+_LABEL = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,39}$")
+
+
+def _shadows(raw: Any, registry: Registry) -> tuple[ShadowConfig, ...]:
+    if not isinstance(raw, list):
+        raise ConfigError("expected an array of tables ([[shadows]])", path="shadows")
+    shadows: list[ShadowConfig] = []
+    for i, table in enumerate(raw):
+        where = f"shadows[{i}]"
+        if not isinstance(table, Mapping):
+            raise ConfigError("expected a table", path=where)
+        unknown = set(table) - {"name", "plant", "drivers"}
+        if unknown:
+            raise ConfigError(f"unknown key {sorted(unknown)[0]!r}; a shadow has name, plant "
+                              "and drivers", path=where)
+        name = table.get("name")
+        if not isinstance(name, str) or not _LABEL.fullmatch(name):
+            raise ConfigError(f"expected a label of letters, digits, '_' and '-', got "
+                              f"{name!r}", path=f"{where}.name")
+        if any(shadow.name == name for shadow in shadows):
+            raise ConfigError(f"two shadows are named {name!r}", path=f"{where}.name")
+        plant = _plugin(table, "plant", "plants", registry, required=False)
+        drivers_raw = table.get("drivers", [])
+        if not isinstance(drivers_raw, list):
+            raise ConfigError("expected an array of tables", path=f"{where}.drivers")
+        drivers = tuple(plugin_table(d, f"{where}.drivers[{k}]", "drivers", registry)
+                        for k, d in enumerate(drivers_raw))
+        if plant is None and not drivers:
+            raise ConfigError("a shadow needs a plant or drivers", path=where)
+        shadows.append(ShadowConfig(name, plant, drivers))
+    return tuple(shadows)
 
 
 def _perception(raw: Any, registry: Registry) -> dict[str, PluginConfig]:

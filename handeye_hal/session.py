@@ -3,11 +3,11 @@
 ::
 
     direct    scenario events; task.direct(t)          (the only place the world is scripted)
-    sense     robot.read_state(), camera.capture(), valves.read_pressures()
+    sense     robot.read_state(), camera.capture(), valves.read_pressures() (and each shadow's)
     perceive  perception(frame, attention)             -> Observation.features
     refer     task.reference(t)
     decide    the controller's step, an agent's action or a checker's probe
-    act       robot.command(), valves.set_pressures(), gripper.set_active()
+    act       robot.command(), valves.set_pressures(), gripper.set_active() (every rig's)
     judge     task.judge(observation, reference, command, truth)   (observes only)
     record    every sink gets the tick's record (CSV log, MCAP, ...)
     advance   plant.step(period) and lock-step drivers; a real-time clock then sleeps
@@ -36,6 +36,7 @@ from handeye_hal.plant import DeviceSet
 from handeye_hal.references import check_reference, field_values, named_fields
 from handeye_hal.rig import Rig
 from handeye_hal.rig import reset as reset_rig
+from handeye_hal.shadows import shadow_values
 from handeye_hal.signals import Signal, check_values
 from handeye_hal.tick_signals import declared_signals, standard_values
 from handeye_hal.types import Attention, Command, Observation, Reference
@@ -119,6 +120,8 @@ class Session:
         self.tick_times: list[float] = []
         """Each tick's wall time from its start to the clock's wait [s], this episode."""
         self._published = _published(rig)
+        self._shadow_features = frozenset(
+            s.name for s in self.signals if s.name.startswith("shadow.") and ".features." in s.name)
         self._fields = rig.task.reference_fields()
         self._index, self._applied = 0, 0
         self._attention: Mapping[str, Attention] = {}
@@ -167,6 +170,8 @@ class Session:
         features = rig.perception(observation.frame, self._attention)
         if features:
             observation = dataclasses.replace(observation, features=features)
+        for shadow in rig.shadows:  # sensed and perceived as the primary is
+            shadow.sense(t, self._attention)
         reference = rig.task.reference(t)
         check_reference(f"task {type(rig.task).__name__}", self._fields, reference)
         self._pending = _Pending(started, observation, reference)
@@ -184,6 +189,8 @@ class Session:
         rig, t = self.rig, self.t
         observation, reference = pending.observation, pending.reference
         apply_command(rig.devices, command)
+        for shadow in rig.shadows:  # every command to every rig (Simderella's broadcast)
+            apply_command(shadow.devices, command)
         truth = rig.plant.truth() if rig.plant else {}
         rig.task.judge(observation, reference, command, truth)
         self._attention = command.attention
@@ -224,6 +231,10 @@ class Session:
             given = truth if prefix == "truth" else source()
             checked = check_values(owner, signals, given)
             values.update((f"{prefix}.{k}", v) for k, v in checked.items())
+        if rig.shadows:
+            values.update(shadow_values(rig.shadows, observation,
+                                        rig.plant.poses() if rig.plant else {},
+                                        self._shadow_features))
         return values
 
 

@@ -2,8 +2,9 @@
 
 ``t``, ``q``, ``dq``, ``q_ref``, ``u``, ``u_mode``, ``p``, ``p_cmd``, ``frame.*``, ``gripper``
 and ``events``, then the perception stage's features, the task's named reference fields
-(``ref.*``) and the ``ctrl.*``, ``task.*`` and ``truth.*`` families
-(:func:`declared_signals`); :func:`standard_values` gives the runner's own of one tick.
+(``ref.*``), the ``ctrl.*``, ``task.*`` and ``truth.*`` families and the shadows'
+divergence (``shadow.*``) (:func:`declared_signals`); :func:`standard_values` gives the
+runner's own of one tick.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import numpy as np
 
 from handeye_hal.references import named_fields
 from handeye_hal.rig import Rig
+from handeye_hal.shadows import shadow_signals
 from handeye_hal.signals import Signal, qualified
 from handeye_hal.types import Command, CommandMode, Observation, Reference, RigDescription
 
@@ -72,6 +74,10 @@ def declared_signals(rig: Rig, events: bool) -> tuple[Signal, ...]:
     out += qualified("task", rig.task.signals())
     if rig.plant is not None:
         out += qualified("truth", rig.plant.signals())
+    if rig.shadows:
+        poses = tuple(rig.plant.poses()) if rig.plant is not None else ()
+        out += shadow_signals(rig.shadows, rig.devices, rig.perception.qualified_signals(),
+                              poses)
     return tuple(out)
 
 

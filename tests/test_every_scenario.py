@@ -1,7 +1,8 @@
 """Every shipped scenario runs from its file, and `handeye metrics` scores it again alike.
 
 Scenarios that take more than about half a minute run shortened (the `--set` overrides below);
-the CAN scenario needs its servo-valve units and is run by tests/hil.
+the CAN scenarios need their servo-valve units and are run by tests/hil and
+tests/core/test_shadows.py.
 """
 
 import math
@@ -16,6 +17,7 @@ from .conftest import SCENARIOS
 
 SHORTENED = {
     "oscar-positioning": ["task.goals=40", "task.last=20"],
+    "oscar-positioning-shadow": ["task.goals=10", "task.last=5"],
     "oscar-camera-rotation": ["task.goals=40", "task.rotate_after=20", "task.last=10"],
     "train-learn-rt": ["duration=300.0"],
     "learn-reaction-time": ["duration=300.0"],
@@ -31,7 +33,7 @@ PRETRAINED = {"soft-point-to-point", "soft-fixation-push", "soft-infinity-scarce
               "soft-infinity-broyden",
               "soft-infinity-load"}
 """Servo scenarios pre-trained on an exploration run: given the session's small one."""
-NEEDS_UNITS = {"softarm-sine-pid-can"}
+NEEDS_UNITS = {"softarm-sine-pid-can", "softarm-sine-pid-shadow-can"}  # tests/core/test_shadows
 SCENARIO_NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml") if p.stem not in NEEDS_UNITS)
 
 
