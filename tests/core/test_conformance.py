@@ -14,9 +14,11 @@ from handeye_hal.testing import (
 )
 from handeye_hal.testing.fakes import FakeValve
 
-# Drivers need the device they talk to; tests/drivers checks them against a live unit.
+# Drivers need the device they talk to; tests/drivers checks them against a live unit. The
+# remote plant needs a rig server: tests/core/test_remote_rig.py checks it serving three.
 ALL_PLUGINS = [(kind, name) for kind in GROUPS if kind != "drivers"
-               for name in default_registry.plugins(kind)]
+               for name in default_registry.plugins(kind)
+               if (kind, name) != ("plants", "remote")]
 
 
 @pytest.mark.parametrize(("kind", "name"), ALL_PLUGINS, ids=[f"{k}:{n}" for k, n in ALL_PLUGINS])

@@ -300,3 +300,15 @@ def test_a_plant_that_says_its_truth_waits_for_its_step_is_held_to_it():
     assert not report.ok
     assert any("a command changed tool_position" in problem for problem in report.problems)
     assert not OscarPlant.truth_waits_for_step
+
+
+@pytest.mark.parametrize("name, params", [
+    ("fake-arm", {"valves": True, "camera": True, "gripper": True}), ("softarm", {}),
+    ("oscar", {})])
+def test_a_served_plant_passes_the_plant_checker_as_the_remote_plant(name, params):
+    """Devices, seeds, snapshots, truth, poses, adjustments and scene capabilities, all
+    through the wire."""
+    from handeye_hal.testing import check_plant
+
+    with served(name, **params) as server:
+        check_plant(lambda: RemotePlant(endpoint=server.endpoint)).raise_for_problems()
