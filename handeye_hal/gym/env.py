@@ -25,6 +25,7 @@ from gymnasium.utils import EzPickle
 
 from handeye_hal.gym.convert import ActionLayout, ObservationLayout
 from handeye_hal.overrides import apply_overrides
+from handeye_hal.registry import default_registry
 from handeye_hal.rig import Rig, build
 from handeye_hal.scenario import Scenario, load_scenario, parse_scenario
 from handeye_hal.session import Session
@@ -119,8 +120,16 @@ class HandeyeEnv(gym.Env[dict[str, np.ndarray], np.ndarray], EzPickle):
 
 
 def _scenario(scenario: str | Path | Mapping[str, Any], overrides: Sequence[str]) -> Scenario:
-    """The scenario with its controller replaced by one that never acts."""
-    idle = [f'controller={{ name = "{IDLE}" }}']
-    if isinstance(scenario, (str, Path)):
-        return load_scenario(scenario, [*overrides, *idle])
-    return parse_scenario(apply_overrides(dict(scenario), [*overrides, *idle]))
+    """The scenario with its controller replaced by one that never acts (and publishes the
+    signal family its task judges, with nothing in it)."""
+    def parse(controller: str) -> Scenario:
+        idle = [f"controller={controller}"]
+        if isinstance(scenario, (str, Path)):
+            return load_scenario(scenario, [*overrides, *idle])
+        return parse_scenario(apply_overrides(dict(scenario), [*overrides, *idle]))
+
+    parsed = parse(f'{{ name = "{IDLE}" }}')
+    family = getattr(default_registry.load("tasks", parsed.task.name), "judges", None)
+    if family is None:
+        return parsed
+    return parse(f'{{ name = "{IDLE}", family = "{family.name}" }}')

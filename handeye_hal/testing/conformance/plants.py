@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from functools import partial
 
@@ -161,6 +162,10 @@ def check_plant(make: Callable[[], Plant], *, dt: float = 0.02, steps: int = 25)
                                                                     equal_nan=True)]
                 require(not changed, f"says truth_waits_for_step, but a command changed "
                         f"{', '.join(changed)} at once")
+        with report.check("report() is plain data for the manifest (JSON)"):
+            said = plant.report()
+            require(isinstance(said, dict), f"report() gave a {type(said).__name__}")
+            json.dumps(said, allow_nan=False)
         with report.check("poses() are rigid transforms (4, 4)"):
             for name, pose in plant.poses().items():
                 pose = np.asarray(pose, dtype=float)
