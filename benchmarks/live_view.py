@@ -2,9 +2,9 @@
 
 Three runs of the same scenario, measured in the same run (best of ``repeats``,
 interleaved): run.mcap alone (the baseline), run.mcap with the live view and nobody
-watching, and with a WebSocket client subscribed to every channel (the Foxglove app's
-case). The live server runs in run.mcap's writer process, so the loop's own work is the
-same in all three. Target (issue 29): ≤ 10 % more wall time with the view on.
+watching, and with a WebSocket client subscribed to every channel in another process (the
+Foxglove app's case). The live server runs in run.mcap's writer process, so the loop's own
+work is the same in all three. Target (issue 29): ≤ 10 % more wall time with the view on.
 
     python benchmarks/live_view.py            # 40 s simulated, three repeats
     python benchmarks/live_view.py --short    # 4 s, one repeat: correctness only (CI)
@@ -15,6 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 import struct
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -31,7 +33,10 @@ def subscriber(manifest: Path, stop: threading.Event, counts: dict[str, int]) ->
     from websockets.sync.client import connect
     from websockets.typing import Subprotocol
 
+    end = time.monotonic() + 60
     while not stop.is_set() and not (manifest.exists() and '"live"' in manifest.read_text()):
+        if time.monotonic() > end:
+            return
         time.sleep(0.01)
     if stop.is_set():
         return
@@ -59,25 +64,29 @@ def subscriber(manifest: Path, stop: threading.Event, counts: dict[str, int]) ->
 
 
 def timed(overrides: list[str], out: Path, watched: bool) -> tuple[float, int]:
-    stop, counts = threading.Event(), {"messages": 0}
-    watcher = threading.Thread(target=subscriber, args=(out / "manifest.json", stop, counts),
-                               daemon=True) if watched else None
-    if watcher:
-        watcher.start()
+    watcher = subprocess.Popen([sys.executable, __file__, "--subscribe",
+                                str(out / "manifest.json")], stdout=subprocess.PIPE,
+                               text=True) if watched else None
     start = time.perf_counter()
     run_scenario(load_scenario(SCENARIO, overrides), out, progress=False)
     wall = time.perf_counter() - start
-    stop.set()
-    if watcher:
-        watcher.join(timeout=10)
-    return wall, counts["messages"]
+    if watcher is None:
+        return wall, 0
+    output, _ = watcher.communicate(timeout=60)  # it stops when the server goes away
+    return wall, int(output.strip().splitlines()[-1])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--short", action="store_true")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--subscribe", metavar="MANIFEST", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.subscribe:  # the watching client, in a process of its own
+        counts = {"messages": 0}
+        subscriber(Path(args.subscribe), threading.Event(), counts)
+        print(counts["messages"])
+        return
     duration, repeats = (4.0, 1) if args.short else (40.0, 3)
     base = [f"duration={duration}", "task.goals=40", "task.last=5", "recording.plots=false",
             "recording.mcap=true"]
