@@ -49,10 +49,11 @@ def parse_events(raw: Any, duration: float, plant: type[Plant] | None) -> tuple[
         if not 0 <= bound["at"] <= duration:
             raise ConfigError(f"must be in [0, duration] s, got {bound['at']}", path=f"{path}.at")
         changes = {}
+        later = bool(getattr(plant, "described_at_connection", False))  # a served plant
         for key, value in bound["set"].items():
             where = f"{path}.set.{key}"
-            name, factor, unit = (key, None, None) if key in plant.adjustable \
-                else split_unit(key)
+            name, factor, unit = (key, None, None) if key in plant.adjustable or \
+                (later and split_unit(key)[1] is None) else split_unit(key)
             quantity = plant.adjustable.get(name)
             if quantity is not None and factor is not None and unit != quantity.unit:
                 raise ConfigError(f"the suffix gives {unit}, but {name!r} is in "
@@ -67,10 +68,11 @@ def parse_events(raw: Any, duration: float, plant: type[Plant] | None) -> tuple[
             if not isinstance(value, (int, float)):
                 raise ConfigError(f"expected a number, got {value!r}", path=where)
             value = float(value) * (factor or 1.0)
-            try:
-                check_adjustment(plant.__name__, plant.adjustable, name, value)
-            except ConfigError as exc:
-                raise exc.at(where) from exc
+            if not later:  # else checked against the connected plant (rig.build)
+                try:
+                    check_adjustment(plant.__name__, plant.adjustable, name, value)
+                except ConfigError as exc:
+                    raise exc.at(where) from exc
             changes[name] = value
         events.append(Event(at=bound["at"], changes=MappingProxyType(changes)))
     return tuple(sorted(events, key=lambda e: e.at))

@@ -158,6 +158,11 @@ class Plant(Steppable):
     adjustable: Mapping[str, Adjustable] = MappingProxyType({})
     """The quantities :meth:`adjust` can change during a run (scenario events, tasks)."""
 
+    described_at_connection: bool = False
+    """Whether the class cannot say what its instances offer (adjustable quantities, scene
+    capabilities) before one is built and connected, as a served plant: the scenario's
+    events are then checked when the rig is built, not when the file is read."""
+
     truth_waits_for_step: bool = False
     """Whether commands change :meth:`truth` only when the plant steps (set-points act on
     the next step; nothing moves, drops or switches at the command itself). A served

@@ -11,6 +11,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,7 +20,7 @@ from handeye_hal.controller import Controller
 from handeye_hal.driver import Driver
 from handeye_hal.errors import ConfigError
 from handeye_hal.perception import Perception
-from handeye_hal.plant import DeviceSet, Plant, Steppable
+from handeye_hal.plant import DeviceSet, Plant, Steppable, check_adjustment
 from handeye_hal.references import check_needs
 from handeye_hal.registry import Registry, default_registry
 from handeye_hal.scenario import PluginConfig, Scenario, ShadowConfig
@@ -123,6 +124,8 @@ def build(scenario: Scenario, *, registry: Registry | None = None,
                               path="perception")
         shadows = [_shadow(config, f"shadows[{i}].", scenario, registry, run_directory,
                            opened) for i, config in enumerate(scenario.shadows)]
+        for i, shadow in enumerate(shadows):
+            _check_shadow(shadow, devices, f"shadows[{i}]")
         if shadows and plant is not None:
             plant = Broadcast(plant, [s.plant for s in shadows if s.plant is not None])
         rig = assemble(
@@ -132,11 +135,23 @@ def build(scenario: Scenario, *, registry: Registry | None = None,
             lambda: construct(scenario.task, "task", registry), scenario.seed,
             drivers=drivers)
         rig.shadows = shadows
+        if plant is not None and plant.described_at_connection:
+            _check_events(scenario, plant)
         return rig
     except BaseException:
         for item in reversed(opened):
             item.close()
         raise
+
+
+def _check_events(scenario: Scenario, plant: Plant) -> None:
+    """The events against what a served plant offers, now that it is connected."""
+    for i, event in enumerate(scenario.events):
+        for name, value in event.changes.items():
+            try:
+                check_adjustment("the served plant", plant.adjustable, name, value)
+            except ConfigError as exc:
+                raise exc.at(f"events[{i}].set.{name}") from exc
 
 
 def _parts(plant_config: PluginConfig | None, driver_configs: Sequence[PluginConfig],
@@ -171,8 +186,11 @@ def _shadow(config: ShadowConfig, where: str, scenario: Scenario, registry: Regi
             run_directory: Any, opened: list[Any]) -> Shadow:
     """A shadow rig, its devices active and its perception (the primary's perceivers,
     built anew) reset on the perception stream the primary's gets."""
+    trace = None if run_directory is None else Path(run_directory) / "shadows" / config.name
+    if trace is not None and config.drivers:
+        trace.mkdir(parents=True, exist_ok=True)  # its bus trace beside, not over, the primary's
     plant, drivers, devices = _parts(config.plant, config.drivers, where, scenario.seed,
-                                     registry, run_directory, opened)
+                                     registry, trace, opened)
     for device in devices.present().values():
         opened.append(device)
         device.activate()
@@ -182,6 +200,27 @@ def _shadow(config: ShadowConfig, where: str, scenario: Scenario, registry: Regi
                           path=where.rstrip("."))
     _reset_perception(perception, devices, scenario.seed)
     return Shadow(config.name, plant, drivers, devices, perception)
+
+
+def _check_shadow(shadow: Shadow, primary: DeviceSet, where: str) -> None:
+    """A shadow must take what the primary takes: the same roles, joints and channels."""
+    mine = shadow.devices
+    for role in ("robot", "valves", "gripper"):
+        if (getattr(primary, role) is None) != (getattr(mine, role) is None):
+            has = "has" if getattr(mine, role) is not None else "has no"
+            raise ConfigError(f"shadow {shadow.name!r} {has} {role} and the primary rig "
+                              f"{'does not' if has == 'has' else 'does'}: a shadow gets the "
+                              "primary's commands, so it needs its devices", path=where)
+    if primary.robot is not None and mine.robot is not None and \
+            primary.robot.joint_names != mine.robot.joint_names:
+        raise ConfigError(f"shadow {shadow.name!r} has the joints "
+                          f"{', '.join(mine.robot.joint_names)}, the primary "
+                          f"{', '.join(primary.robot.joint_names)}", path=where)
+    if primary.valves is not None and mine.valves is not None and \
+            primary.valves.channel_names != mine.valves.channel_names:
+        raise ConfigError(f"shadow {shadow.name!r} has the valve channels "
+                          f"{', '.join(mine.valves.channel_names)}, the primary "
+                          f"{', '.join(primary.valves.channel_names)}", path=where)
 
 
 def _reset_perception(perception: Perception, devices: DeviceSet, seed: int) -> None:

@@ -182,8 +182,9 @@ def run_scenario(
                     _report_plant(recorder, rig)
                     rig.close()
                 if mcap is not None:
-                    lockstep = all(bool(getattr(d, "lockstep", True))
-                                   for d in (rig.drivers if rig is not None else []))
+                    lockstep = all(bool(getattr(d, "lockstep", True)) for d in (
+                        [*rig.drivers, *(d for s in rig.shadows for d in s.drivers)]
+                        if rig is not None else []))
                     finish_mcap(mcap, directory, metrics, status, scenario.period, lockstep)
                 ticks = recorder.rows
                 try:

@@ -377,7 +377,8 @@ def _shadows(raw: Any, registry: Registry) -> tuple[ShadowConfig, ...]:
                               f"{name!r}", path=f"{where}.name")
         if any(shadow.name == name for shadow in shadows):
             raise ConfigError(f"two shadows are named {name!r}", path=f"{where}.name")
-        plant = _plugin(table, "plant", "plants", registry, required=False)
+        plant = plugin_table(table["plant"], f"{where}.plant", "plants", registry) \
+            if "plant" in table else None
         drivers_raw = table.get("drivers", [])
         if not isinstance(drivers_raw, list):
             raise ConfigError("expected an array of tables", path=f"{where}.drivers")

@@ -26,6 +26,7 @@ from handeye_hal.driver import Driver
 from handeye_hal.perception import Perception
 from handeye_hal.plant import Adjustable, DeviceSet, Plant, Steppable
 from handeye_hal.runlog import RunLog
+from handeye_hal.scene import offered
 from handeye_hal.signals import Signal
 from handeye_hal.types import Attention, Frame, Observation
 
@@ -72,6 +73,7 @@ class Broadcast(Plant):
         self.scene = primary.scene
         self.adjustable: Mapping[str, Adjustable] = primary.adjustable
         self.truth_waits_for_step = primary.truth_waits_for_step
+        self.described_at_connection = primary.described_at_connection
 
     @property
     def time(self) -> float:
@@ -118,9 +120,11 @@ class Broadcast(Plant):
                 plant.adjust(name, value)
 
     def _every(self, method: str, *args: Any) -> Any:
+        """The scene change on the primary, then on every shadow plant that offers it (a
+        shadow without it keeps its scene: its divergence shows that)."""
         result = getattr(self.primary, method)(*args)
         for plant in self.others:
-            if hasattr(plant, method):
+            if method in offered(plant):
                 getattr(plant, method)(*args)
         return result
 

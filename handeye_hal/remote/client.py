@@ -22,7 +22,8 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Mapping
+import uuid
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any, Literal
 
@@ -79,6 +80,9 @@ class RigLink:
         self._context = zmq.Context()
         self._socket = self._context.socket(zmq.DEALER)
         self._socket.setsockopt(zmq.LINGER, 0)
+        # our own identity, so a reconnect (a link that dropped for a moment) is still
+        # the master and not a stranger to the server
+        self._socket.setsockopt(zmq.ROUTING_ID, uuid.uuid4().bytes)
         self._socket.connect(endpoint)
         self._next_id = 0
         self.queued: list[dict[str, Any]] = []
@@ -91,6 +95,8 @@ class RigLink:
         """Sensing requests (real-time mode) whose answers are still awaited."""
         self.newest_readings: tuple[int, Any] | None = None
         """The newest sensing answer, with its request id (a late answer still counts)."""
+        self.on_readings: Callable[[Any], None] | None = None
+        """Given every sensing answer as it is read, late or not (the frame cache)."""
         self.round_trips: list[float] = []
         """Wall time of each request's round trip [s]."""
 
@@ -106,7 +112,8 @@ class RigLink:
 
     def receive(self, request_id: int, wait: float) -> list[Any] | None:
         """The results of request ``request_id``, or None when none came within ``wait``
-        seconds (later replies to earlier requests are dropped and counted late)."""
+        seconds. Answers to earlier requests read meanwhile are not returned (a late
+        sensing answer still becomes :attr:`newest_readings`)."""
         end = time.monotonic() + wait
         while True:
             left = end - time.monotonic()
@@ -137,6 +144,8 @@ class RigLink:
                 raise RemoteRigError(f"the rig at {self.endpoint} answered without results")
             if got in self.sensing:
                 self.sensing.discard(got)
+                if self.on_readings is not None:  # its frame's image comes only once
+                    self.on_readings(results[-1])
                 if self.newest_readings is None or got > self.newest_readings[0]:
                     self.newest_readings = (got, results[-1])
             if got == request_id:
@@ -178,6 +187,8 @@ class RemotePlant(Plant):
         and the last readings are used.
     """
 
+    described_at_connection = True
+
     def __init__(self, *, endpoint: str = "tcp://127.0.0.1:5555",
                  mode: Literal["lockstep", "realtime"] = "lockstep", timeout: float = 5.0,
                  deadline: float = 0.01) -> None:
@@ -202,6 +213,7 @@ class RemotePlant(Plant):
         self.adjustable = MappingProxyType(wire_data.adjustable_from_wire(about["adjustable"]))
         self._signals = tuple(wire_data.signal_from_wire(s) for s in about["signals"])
         self._devices = self._make_devices(about["devices"])
+        self._link.on_readings = self._take_frame
         self._sensed: dict[str, Any] | None = None
         self._truth: dict[str, FloatArray] | None = None  # sent with the readings
         self._frame: Frame | None = None
@@ -240,9 +252,13 @@ class RemotePlant(Plant):
                 self._truth = self._sensed.get("truth")
             else:
                 self._sensed = self._sense_by_deadline()
-            if "frame" in self._sensed:
-                self._frame = wire_data.frame_from_wire(self._sensed["frame"], self._frame)
+            self._take_frame(self._sensed)
         return self._sensed
+
+    def _take_frame(self, readings: Mapping[str, Any]) -> None:
+        """Keep the frame of ``readings`` (its image comes once, with its first answer)."""
+        if "frame" in readings:
+            self._frame = wire_data.frame_from_wire(readings["frame"], self._frame)
 
     def _sense_by_deadline(self) -> dict[str, Any]:
         """Real time: fresh readings if they come by the deadline, else the last ones (the
@@ -285,6 +301,8 @@ class RemotePlant(Plant):
 
     def reset(self, seed: int | None = None) -> None:
         self._frame = None
+        self._link.newest_readings = None  # nothing of the last episode stands in
+        self._link.sensing.clear()
         self.call({"op": "reset", "seed": seed})
 
     def step(self, dt: float) -> None:

@@ -93,6 +93,8 @@ class RigServer:
         self._orphaned = False
         self._clock: threading.Thread | None = None
         self._clock_stop = threading.Event()
+        self._clock_error: Exception | None = None  # a step that failed on the clock
+        self._dropped: set[bytes] = set()  # masters lost for silence
         self._active = False
         self.on_master_gone: Callable[[], None] | None = None
         """Called when the master says goodbye or is lost (``--once`` stops then)."""
@@ -143,22 +145,36 @@ class RigServer:
                 return encode({"id": request_id, "error": refusal})
         elif identity != self._master:
             self.counts["refused"] += 1
+            dropped = identity in self._dropped
             return encode({"id": request_id, "error": {
-                "kind": "RemoteRigError", "op": 0,
-                "message": "this client is not the rig's master: begin with hello"}})
+                "kind": "RemoteRigError", "op": 0, "message": (
+                    f"this controller was silent for more than {self.master_timeout:g} s and "
+                    "was dropped: the plant went to its safe state (raise the server's "
+                    "--master-timeout for a controller that pauses longer)") if dropped else
+                "this client is not the rig's master: begin with hello"}})
+        if self._clock_error is not None:  # the plant failed on the server's clock
+            error, self._clock_error = self._clock_error, None
+            return encode({"id": request_id, "error": {
+                "kind": type(error).__name__ if isinstance(error, HandeyeError)
+                else "InternalError", "op": 0,
+                "message": f"the plant failed on the server's clock: {error}"}})
         self._heard = time.monotonic()
         results: list[Any] = []
-        with self._lock:
-            for k, op in enumerate(ops):
-                try:
-                    results.append(self._run(op))
-                except Exception as exc:
-                    kind = type(exc).__name__ if isinstance(exc, HandeyeError) else \
-                        "InternalError"
-                    if kind == "InternalError":
-                        log.exception("op %s failed", op["op"])
-                    return encode({"id": request_id, "error": {
-                        "kind": kind, "op": k, "message": f"{op['op']}: {exc}"}})
+        try:
+            with self._lock:
+                for k, op in enumerate(ops):
+                    try:
+                        results.append(self._run(op))
+                    except Exception as exc:
+                        kind = type(exc).__name__ if isinstance(exc, HandeyeError) else \
+                            "InternalError"
+                        if kind == "InternalError":
+                            log.exception("op %s failed", op["op"])
+                        return encode({"id": request_id, "error": {
+                            "kind": kind, "op": k, "message": f"{op['op']}: {exc}"}})
+        finally:
+            if self._master is None:  # a goodbye: the clock stops outside the lock it needs
+                self._stop_clock()
         self.counts["requests"] += 1
         return encode({"id": request_id, "results": results})
 
@@ -231,7 +247,7 @@ class RigServer:
             return None
         if name == "bye":
             log.info("controller %s said bye", (self._master or b"").hex())
-            self._stop_clock()
+            self._clock_stop.set()  # joined once the lock is released
             self._master = None
             if self.on_master_gone is not None:
                 self.on_master_gone()
@@ -263,6 +279,7 @@ class RigServer:
                     "state, and the next controller may connect", self._master.hex(),
                     self.master_timeout)
         self.counts["lost"] += 1
+        self._dropped.add(self._master)
         self._master = None
         with self._lock:
             self._safe_state()
@@ -293,6 +310,8 @@ class RigServer:
             log.exception("the safe state could not be reached in full")
 
     def _start_clock(self) -> None:
+        if self._clock is not None and not self._clock.is_alive():
+            self._clock = None  # it stopped on a failed step
         if self._clock is not None:
             return
         self._clock_stop.clear()
@@ -315,8 +334,9 @@ class RigServer:
             with self._lock:
                 try:
                     self.plant.step(period)
-                except Exception:
+                except Exception as exc:  # told to the master with its next request
                     log.exception("the plant failed to step on the server's clock; stopped")
+                    self._clock_error = exc
                     return
             delay = deadline - time.monotonic()
             if delay > 0:

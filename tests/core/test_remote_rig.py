@@ -312,3 +312,35 @@ def test_a_served_plant_passes_the_plant_checker_as_the_remote_plant(name, param
 
     with served(name, **params) as server:
         check_plant(lambda: RemotePlant(endpoint=server.endpoint)).raise_for_problems()
+
+
+def test_events_reach_a_served_plant_and_a_wrong_one_is_refused_at_build(tmp_path):
+    """The remote plant's class cannot say what its plant adjusts: events are checked when
+    the rig is built, against the served plant."""
+    with served("softarm", joints=1) as server:
+        plant = f'plant = {{ name = "remote", endpoint = "{server.endpoint}" }}'
+        event = ['events = [{ at = 1.0, set = { payload_g = 300 } }]']
+        result = run_scenario(load_scenario(SCENARIOS / "softarm-sine-pid.toml", [
+            "duration=2.0", "recording.plots=false", plant, *event]), tmp_path / "ok",
+            progress=False)
+        assert result.status == "completed"
+        assert load_log(result.directory)["events"][-1] == 1.0
+        with pytest.raises(ConfigError, match=r"events\[0\]\.set\.colour.*cannot adjust"):
+            run_scenario(load_scenario(SCENARIOS / "softarm-sine-pid.toml", [
+                "duration=2.0", plant, 'events = [{ at = 1.0, set = { colour = 3 } }]']),
+                tmp_path / "bad", progress=False)
+
+
+def test_real_time_with_a_camera_keeps_the_frames_of_late_replies(tmp_path):
+    """A late answer carries a new frame's image once: it must be kept, or the next
+    answer (without the image) cannot be read."""
+    with served("oscar") as server:
+        scenario = load_scenario(SCENARIOS / "oscar-positioning.toml", [
+            "duration=2.0", "task.goals=2", "recording.plots=false",
+            f'plant = {{ name = "remote", endpoint = "{server.endpoint}", '
+            'mode = "realtime", deadline = 1e-6 }'])
+        result = run_scenario(scenario, tmp_path / "run", realtime=True, progress=False)
+    assert result.status == "completed"
+    manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
+    assert manifest["plant"]["late"] > 0
+    assert np.ptp(load_log(tmp_path / "run")["frame.sequence"]) > 10  # frames kept coming

@@ -89,3 +89,11 @@ def test_a_bad_shadow_is_refused_naming_it(shadows, message, tmp_path):
         scenario = load_scenario(SCENARIOS / "oscar-positioning-shadow.toml",
                                  [f"shadows={shadows}", *SHORT])
         run_scenario(scenario, tmp_path / "run", progress=False)
+
+
+def test_a_shadow_without_the_primarys_devices_is_refused_naming_it(tmp_path):
+    with pytest.raises(ConfigError, match=r"shadows\[0\]: shadow 'arm' has no valves and "
+                                          r"the primary rig does"):
+        run_scenario(load_scenario(SCENARIOS / "softarm-sine-pid.toml", [
+            "duration=1.0", 'shadows = [{ name = "arm", plant = { name = "oscar" } }]']),
+            tmp_path / "run", progress=False)

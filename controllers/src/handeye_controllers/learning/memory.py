@@ -193,8 +193,11 @@ class HypercubeBins(SampleMemory):
         return np.array([s[0] for s in samples]), np.array([s[1] for s in samples])
 
     def contents(self) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Inputs (N, n_inputs), targets (N, n_outputs) and qualities (N,), read at once."""
+        """Inputs (N, n_inputs), targets (N, n_outputs) and qualities (N,), read at once
+        (expired samples dropped first, as :meth:`arrays` does)."""
         with self._lock:
+            if self.max_age:
+                self._forget()
             samples = list(self._cells.values())
         if not samples:
             return np.zeros((0, self.n_inputs)), np.zeros((0, self.n_outputs)), np.zeros(0)
