@@ -11,6 +11,9 @@ conformance checker checks both. A task asks for one with :func:`require_scene` 
 - ``place_object``: ``place_object(x, y)``, the object's centre on the table [m];
 - ``place_robot``: ``place_robot(q, dq=None, acceleration=None)``, the arm at joint angles
   ``q`` at once, a new start [rad, rad/s, rad/s²];
+- ``place_hand``: ``place_hand(position)``, the arm at rest with its hand (camera
+  looking down) at a position [m], its joints from the plant's own inverse kinematics;
+  ``ValueError`` when out of reach;
 - ``render_view``: ``render_view() -> Frame``, the camera's view of the scene as it is now,
   without advancing time;
 - ``project_view``: ``view_point(pixel) -> (2,)``, the scene point [m] seen at a pixel
@@ -29,7 +32,8 @@ from handeye_hal.types import Frame
 if TYPE_CHECKING:
     from handeye_hal.plant import Plant
 
-__all__ = ["CAPABILITIES", "PlacesObject", "PlacesRobot", "ProjectsView", "RendersView",
+__all__ = ["CAPABILITIES", "PlacesHand", "PlacesObject", "PlacesRobot", "ProjectsView",
+           "RendersView",
            "offered", "require_adjustable", "require_scene", "scene_as"]
 
 
@@ -50,6 +54,15 @@ class PlacesRobot(Protocol):
 
 
 @runtime_checkable
+class PlacesHand(Protocol):
+    """``place_hand``: the arm at rest with its hand at ``position`` (3,) [m] in the base
+    frame, the camera looking down, by the plant's inverse kinematics (a new start).
+    Raises ``ValueError`` when the position is out of reach."""
+
+    def place_hand(self, position: FloatArray) -> None: ...
+
+
+@runtime_checkable
 class RendersView(Protocol):
     """``render_view``: the camera's view of the scene now (e.g. to measure a goal image
     from a pose the task set up), without advancing time."""
@@ -67,7 +80,8 @@ class ProjectsView(Protocol):
 
 
 CAPABILITIES: dict[str, type[Any]] = {
-    "place_object": PlacesObject, "place_robot": PlacesRobot, "render_view": RendersView,
+    "place_object": PlacesObject, "place_robot": PlacesRobot, "place_hand": PlacesHand,
+    "render_view": RendersView,
     "project_view": ProjectsView}
 """Every scene capability by name, with its protocol."""
 

@@ -135,6 +135,9 @@ class Broadcast(Plant):
                     acceleration: FloatArray | None = None) -> None:
         self._every("place_robot", q, dq, acceleration)
 
+    def place_hand(self, position: FloatArray) -> None:
+        self._every("place_hand", position)
+
     def render_view(self) -> Frame:
         return self.primary.render_view()  # type: ignore[attr-defined]
 

@@ -18,6 +18,8 @@ from .conftest import SCENARIOS
 SHORTENED = {
     "oscar-positioning": ["task.goals=40", "task.last=20"],
     "oscar-positioning-shadow": ["task.goals=10", "task.last=5"],
+    "oscar-dh-positioning": ["task.goals=20", "task.last=10"],
+    "ur5-positioning": ["task.goals=20", "task.last=10"],
     "oscar-camera-rotation": ["task.goals=40", "task.rotate_after=20", "task.last=10"],
     "train-learn-rt": ["duration=300.0"],
     "learn-reaction-time": ["duration=300.0"],

@@ -222,6 +222,9 @@ class RemotePlant(Plant):
                 None if acceleration is None else np.asarray(acceleration, float)]
         self.call({"op": "call", "method": "place_robot", "args": args})
 
+    def place_hand(self, position: FloatArray) -> None:
+        self.call({"op": "call", "method": "place_hand", "args": [np.asarray(position, float)]})
+
     def render_view(self) -> Frame:
         return wire_data.frame_from_wire(
             self.call({"op": "call", "method": "render_view", "args": []}), None)

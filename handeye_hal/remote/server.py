@@ -38,6 +38,7 @@ __all__ = ["RigServer", "SCENE_METHODS"]
 log = logging.getLogger(__name__)
 
 SCENE_METHODS = {"place_object": "place_object", "place_robot": "place_robot",
+                 "place_hand": "place_hand",
                  "render_view": "render_view", "view_point": "project_view",
                  "image_position": "project_view"}
 """The scene methods a client may call, and the capability each belongs to."""

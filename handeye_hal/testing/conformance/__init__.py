@@ -54,9 +54,10 @@ def check_plugin(kind: str, name: str, registry: Registry | None = None) -> Repo
     factory = registry.load(kind, name)
     if kind == "controllers":  # the checker binds its own `conformance` parameters
         return check_controller(factory)
-    params = bind_parameters(factory, {}, path=name)
-    if kind == "plants":
+    if kind == "plants":  # a plant that needs a description names one in `conformance`
+        params = bind_parameters(factory, getattr(factory, "conformance", {}), path=name)
         return check_plant(lambda: factory(**params))
+    params = bind_parameters(factory, {}, path=name)
     if kind == "tasks":
         return check_task(factory, registry=registry)
     if kind == "perceivers":  # its own parameters for the fake camera's small frames

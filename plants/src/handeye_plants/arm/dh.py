@@ -25,7 +25,6 @@ Link i's transform is ``Rot_z(θ) · Trans_z(b) · Trans_x(e) · Rot_x(α)``.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,8 +36,12 @@ from handeye_hal.arrays import FloatArray, as_vector
 from handeye_hal.errors import ConfigError
 from handeye_hal.scenario import parse_toml
 from handeye_hal.units import split_unit
+from handeye_plants.arm.chain import Chain, Step, motion
 
-__all__ = ["DHTable", "load_dh", "parse_dh"]
+__all__ = ["DHTable", "TABLES", "load_dh", "parse_dh"]
+
+TABLES = Path(__file__).parent / "tables"
+"""The shipped DH tables (``oscar6.toml``)."""
 
 COLUMNS = ("theta", "alpha", "e", "b")
 UNITS = {"theta": "rad", "alpha": "rad", "e": "m", "b": "m"}
@@ -59,31 +62,26 @@ class DHTable:
     def n_joints(self) -> int:
         return len(self.kinds)
 
+    def chain(self) -> Chain:
+        """The table as a :class:`~.chain.Chain`, links ``link1`` … ``linkN``."""
+        z = np.array([0.0, 0.0, 1.0])
+        steps = []
+        for i, (kind, (theta, alpha, e, b)) in enumerate(
+                zip(self.kinds, self.table, strict=True)):
+            fixed = (motion("revolute", z, float(theta)) @ motion("prismatic", z, float(b))
+                     @ motion("prismatic", np.array([1.0, 0.0, 0.0]), float(e))
+                     @ motion("revolute", np.array([1.0, 0.0, 0.0]), float(alpha)))
+            steps.append(Step(f"joint{i + 1}", kind, f"link{i + 1}", np.eye(4), z, fixed,
+                              float(self.lower[i]), float(self.upper[i])))
+        return Chain(self.name, "base", tuple(steps))
+
     def link_frames(self, q: FloatArray | Sequence[float]) -> list[FloatArray]:
         """Each link's frame in the base frame, (4, 4) [m], for joint values ``q`` (n,)."""
-        q = as_vector(q, self.n_joints, "q")
-        frames, transform = [], np.eye(4)
-        for value, kind, (theta, alpha, e, b) in zip(q, self.kinds, self.table, strict=True):
-            if kind == "revolute":
-                theta = theta + value
-            else:
-                b = b + value
-            transform = transform @ _link(float(theta), float(alpha), float(e), float(b))
-            frames.append(transform)
-        return frames
+        return self.chain().link_frames(q)
 
     def forward(self, q: FloatArray | Sequence[float]) -> FloatArray:
         """The last link's frame (4, 4) [m] in the base frame."""
         return self.link_frames(q)[-1]
-
-
-def _link(theta: float, alpha: float, e: float, b: float) -> FloatArray:
-    ct, st = math.cos(theta), math.sin(theta)
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    return np.array([[ct, -st * ca, st * sa, e * ct],
-                     [st, ct * ca, -ct * sa, e * st],
-                     [0.0, sa, ca, b],
-                     [0.0, 0.0, 0.0, 1.0]])
 
 
 def _factor(key: str, unit: str, where: str) -> tuple[str, float]:

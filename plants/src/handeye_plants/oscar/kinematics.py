@@ -26,7 +26,8 @@ from scipy.optimize import least_squares
 
 from handeye_hal.arrays import FloatArray, as_vector
 
-__all__ = ["DH", "camera_down", "forward_kinematics", "inverse_kinematics", "tool_pose"]
+__all__ = ["DH", "camera_down", "forward_kinematics", "inverse_kinematics", "link_frames",
+           "tool_pose"]
 
 DH = np.array([  # b (offset along z), e (length along x), alpha
     [0.46, 0.00, -math.pi / 2],
@@ -54,11 +55,18 @@ def forward_kinematics(q: FloatArray) -> FloatArray:
     >>> np.round(T[:3, 3], 3).tolist()
     [0.51, 0.0, 1.17]
     """
+    return link_frames(q)[-1]
+
+
+def link_frames(q: FloatArray) -> list[FloatArray]:
+    """Each link's frame ``T_base_link_i`` (4, 4) [m], i = 1..6, for the six joint angles
+    ``q`` (6,) [rad]; the last is the tool's."""
     q = as_vector(q, 6, "q")
-    transform = np.eye(4)
+    frames, transform = [], np.eye(4)
     for angle, (b, e, alpha) in zip(q, DH, strict=True):
         transform = transform @ _link(float(angle), b, e, alpha)
-    return transform
+        frames.append(transform)
+    return frames
 
 
 def camera_down(q123: FloatArray) -> FloatArray:

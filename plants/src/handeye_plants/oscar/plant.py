@@ -31,7 +31,12 @@ from handeye_hal.types import (
 )
 from handeye_hal.units import Meters, Radians, RadiansPerSecond, Seconds
 from handeye_plants.oscar import camera as lens
-from handeye_plants.oscar.kinematics import forward_kinematics, tool_pose
+from handeye_plants.oscar.kinematics import (
+    forward_kinematics,
+    inverse_kinematics,
+    link_frames,
+    tool_pose,
+)
 from handeye_plants.oscar.trajectory import InterruptClock, TrajectoryGenerator
 from handeye_plants.rng_state import rng_from_words, rng_words
 
@@ -145,7 +150,7 @@ class OscarPlant(Plant):
         "object_radius": Adjustable("m", "radius of the white disc", 0.002, 0.2),
     })
 
-    scene = frozenset({"place_object", "place_robot", "render_view"})
+    scene = frozenset({"place_object", "place_robot", "place_hand", "render_view"})
 
     def __init__(self, *, max_velocity: RadiansPerSecond = 1.0, accel_time: Seconds = 0.2,
                  max_acceleration: float = 5.0, positioning_error: Radians = math.radians(0.25),
@@ -249,8 +254,12 @@ class OscarPlant(Plant):
                 "object_in_image": np.array(self.object_in_image())}
 
     def poses(self) -> dict[str, FloatArray]:
-        tool = self.tool_pose()  # once: forward kinematics is most of a tick's recording
-        return {"tool": tool, "camera": tool @ self._in_hand()}
+        """The tool, the camera and every link (``link/link1`` … ``link6``, for the live
+        view's and run.mcap's drawing of the arm)."""
+        # once: forward kinematics is most of a tick's recording
+        frames = link_frames(self._joints())
+        return {"tool": frames[-1], "camera": frames[-1] @ self._in_hand(),
+                **{f"link/link{i}": frame for i, frame in enumerate(frames, 1)}}
 
     def _adjust(self, name: str, value: float) -> None:
         if name == "camera_rotation":
@@ -305,15 +314,29 @@ class OscarPlant(Plant):
                                              else as_vector(acceleration, 3, "acceleration"))
         self._frame = None
 
+    def place_hand(self, position: FloatArray) -> None:
+        """The arm at rest with the hand at ``position`` (3,) [m], the camera looking down
+        (elbow up, :func:`~handeye_plants.oscar.kinematics.inverse_kinematics`).
+
+        Raises
+        ------
+        ValueError
+            The position is out of reach.
+        """
+        self.place_robot(inverse_kinematics(position))
+
     def _generator(self, q: FloatArray) -> TrajectoryGenerator:
         return TrajectoryGenerator(q, np.full(3, self.max_velocity), self.accel_time,
                                    lower=LOWER, upper=UPPER)
 
     def tool_pose(self) -> FloatArray:
         """``T_base_tool`` (4, 4) of the actual joints, joint 5's error included."""
+        return forward_kinematics(self._joints())
+
+    def _joints(self) -> FloatArray:
+        """All six actual angles (6,) [rad]: joint 5 keeps the camera down, with its error."""
         q1, q2, q3 = self.trajectory.q
-        return forward_kinematics(np.array([q1, q2, q3, 0.0,
-                                            math.pi - q2 - q3 + self._error5, 0.0]))
+        return np.array([q1, q2, q3, 0.0, math.pi - q2 - q3 + self._error5, 0.0])
 
     def camera_pose(self) -> FloatArray:
         """``T_base_camera`` (4, 4): the tool pose turned by the camera's rotation in the hand."""

@@ -37,8 +37,8 @@ from handeye_hal.perception import Perception
 from handeye_hal.plant import Plant
 from handeye_hal.runlog import RunLog
 from handeye_hal.scene import (
+    PlacesHand,
     PlacesObject,
-    PlacesRobot,
     RendersView,
     require_adjustable,
     require_scene,
@@ -47,14 +47,15 @@ from handeye_hal.signals import Signal
 from handeye_hal.task import Task
 from handeye_hal.types import Command, Observation, Reference, RigDescription
 from handeye_hal.units import Meters, Radians, Seconds, Unit
-from handeye_plants.oscar.kinematics import inverse_kinematics
 from handeye_plants.oscar.scoring import positioning_metrics, positioning_plots
 
 __all__ = ["PositioningTask"]
 
 
 class PositioningTask(Task):
-    """Random goals for the eye-in-hand camera (OSCAR plant only).
+    """Random goals for the eye-in-hand camera, on any plant that places the object and
+    the hand (``place_object``, ``place_hand``) and renders the view: OSCAR, or an arm
+    from its description (plant ``arm``).
 
     Parameters
     ----------
@@ -91,6 +92,8 @@ class PositioningTask(Task):
         Suffix of the recovery metric (e.g. "fine" or "coarse").
     perceiver : str
         Label of the perceiver that measures the goal image (the controller's).
+    goal_place : (x, y)
+        Where on the table the object is put to measure the goal image [m].
     """
 
     requires = frozenset({"robot", "camera"})
@@ -105,7 +108,8 @@ class PositioningTask(Task):
                  start_heights: Annotated[tuple[float, float], Unit("m")] = (0.35, 0.5),
                  timeout: Seconds = 10.0, settle: Seconds = 0.1, last: int = 100,
                  rotate_after: int = 0, rotation: Radians = math.radians(45.0),
-                 label: str = "run", perceiver: str = "object") -> None:
+                 label: str = "run", perceiver: str = "object",
+                 goal_place: Annotated[tuple[float, float], Unit("m")] = (0.8, 0.0)) -> None:
         if goals < 1 or steps < 1 or last < 1:
             raise ConfigError("goals, steps and last must be >= 1")
         if not 0 < reach[0] < reach[1]:
@@ -119,12 +123,12 @@ class PositioningTask(Task):
         if rotate_after < 0 or (rotate_after and rotate_after >= goals):
             raise ConfigError(f"must be in [0, goals), got {rotate_after}", path="rotate_after")
         self.rotate_after, self.rotation, self.label = rotate_after, rotation, label
-        self.perceiver = perceiver
+        self.perceiver, self.goal_place = perceiver, goal_place
 
     def reset(self, rig: RigDescription, rng: np.random.Generator, plant: Plant | None,
               perception: Perception | None = None) -> None:
         super().reset(rig, rng, plant, perception)
-        scene = require_scene("oscar-positioning", plant, PlacesObject, PlacesRobot,
+        scene = require_scene("oscar-positioning", plant, PlacesObject, PlacesHand,
                               RendersView)
         if self.rotate_after:
             require_adjustable("oscar-positioning", plant, "camera_rotation")
@@ -148,8 +152,8 @@ class PositioningTask(Task):
         the grasp position, measured by the controller's perceiver."""
         plant = self._plant
         saved = plant.get_state()
-        plant.place_object(0.8, 0.0)
-        plant.place_robot(inverse_kinematics([0.8, 0.0, self.grasp_height]))
+        plant.place_object(*self.goal_place)
+        plant.place_hand(np.array([*self.goal_place, self.grasp_height]))
         seen = self.perception.measure(self.perceiver, plant.render_view())
         plant.set_state(saved)
         if not seen["visible"]:
@@ -175,7 +179,7 @@ class PositioningTask(Task):
         self._plant.place_object(*target)
         offset = rng.uniform(-self.start_offset, self.start_offset, 2)
         height = rng.uniform(*self.start_heights)
-        self._plant.place_robot(inverse_kinematics([*(target + offset), height]))
+        self._plant.place_hand(np.array([*(target + offset), height]))
         self._target = np.array([*target, self.grasp_height])
         self._step = 0
         self._moving = False
