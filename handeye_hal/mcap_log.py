@@ -8,6 +8,8 @@ shows them with no set-up):
 * ``/camera`` (``foxglove.CompressedImage``): each new camera frame, JPEG;
 * ``/tf`` (``foxglove.FrameTransforms``): the plant's ground-truth poses
   (``Plant.poses``), where it has them;
+* ``/arm`` (``foxglove.SceneUpdate``): the arm drawn from its link frames (the poses named
+  ``link/<name>``, base to tip: a line through their origins, a sphere at each);
 * ``/can`` (``handeye.CanFrame``): the frames of a CAN run's bus trace, added at the end;
 * metadata ``config`` (the resolved scenario) at the start, ``metrics`` and ``manifest``
   at the end.

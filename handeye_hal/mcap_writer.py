@@ -15,7 +15,8 @@ server listens (port 0: the port it got).
 A record: kind (1 byte), time [s] (float64), payload length (uint32), payload.
 ``H`` JSON header (signals, config, chunk size); ``S`` the tick's signals (float64, the
 header's layout); ``F`` a camera frame (uint32 height, width, channels, then the pixels);
-``P`` poses (float64 (n, 4, 4), names from the last ``N``); ``N`` JSON pose names;
+``P`` poses (float64 (n, 4, 4), names from the last ``N``; poses named ``link/...`` are
+also drawn as the arm on ``/arm``); ``N`` JSON pose names;
 ``C`` JSON CAN frames (log time, wall stamp, id, extended, hex data); ``M`` JSON
 metadata; ``E`` the end.
 """
@@ -33,7 +34,7 @@ import numpy as np
 
 from handeye_hal.arrays import FloatArray
 
-__all__ = ["HEADER", "SCHEMAS", "main", "quaternion"]
+__all__ = ["HEADER", "LINK_PREFIX", "SCHEMAS", "arm_scene", "main", "quaternion"]
 
 HEADER = struct.Struct("<cdI")
 
@@ -51,10 +52,43 @@ SCHEMAS: dict[str, dict[str, Any]] = {
             "child_frame_id": {"type": "string"}, "translation": _VECTOR,
             "rotation": {"type": "object",
                          "properties": {k: {"type": "number"} for k in "xyzw"}}}}}}},
+    "foxglove.SceneUpdate": {"type": "object", "properties": {
+        "deletions": {"type": "array"}, "entities": {"type": "array", "items": {
+            "type": "object", "properties": {
+                "timestamp": _TIME, "frame_id": {"type": "string"}, "id": {"type": "string"},
+                "lifetime": _TIME, "frame_locked": {"type": "boolean"},
+                "lines": {"type": "array"}, "spheres": {"type": "array"}}}}}},
     "handeye.CanFrame": {"type": "object", "properties": {
         "timestamp": {"type": "number"}, "id": {"type": "integer"},
         "extended": {"type": "boolean"}, "data": {"type": "string"}}},
 }
+
+
+LINK_PREFIX = "link/"
+"""Poses named ``link/<name>``, in order from the base, are the arm's links: ``/arm``
+draws them."""
+_ARM_COLOUR = {"r": 1.0, "g": 0.55, "b": 0.1, "a": 1.0}
+_IDENTITY = {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
+             "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}
+
+
+def arm_scene(t: float, origins: list[FloatArray]) -> dict[str, Any]:
+    """The arm as a ``foxglove.SceneUpdate``: a line from the base through every link's
+    origin (3,) [m] and a sphere at each, in the base frame (entity ``arm``, replaced by
+    the next message)."""
+    points = [{"x": 0.0, "y": 0.0, "z": 0.0}] + [
+        dict(zip("xyz", map(float, p), strict=True)) for p in origins]
+    return {"deletions": [], "entities": [{
+        "timestamp": _stamp(t), "frame_id": "base", "id": "arm",
+        "lifetime": {"sec": 0, "nsec": 0}, "frame_locked": False, "metadata": [],
+        "arrows": [], "cubes": [], "cylinders": [], "triangles": [], "texts": [],
+        "models": [],
+        "lines": [{"type": 0, "pose": _IDENTITY, "thickness": 0.03,
+                   "scale_invariant": False, "points": points, "color": _ARM_COLOUR,
+                   "colors": [], "indices": []}],
+        "spheres": [{"pose": {"position": p, "orientation": _IDENTITY["orientation"]},
+                     "size": {"x": 0.05, "y": 0.05, "z": 0.05}, "color": _ARM_COLOUR}
+                    for p in points]}]}
 
 
 def _stamp(t: float) -> dict[str, int]:
@@ -104,7 +138,7 @@ def _read(stream: BinaryIO, n: int) -> bytes | None:
 
 
 _SCHEMA_OF = {"/camera": "foxglove.CompressedImage", "/tf": "foxglove.FrameTransforms",
-              "/can": "handeye.CanFrame"}
+              "/arm": "foxglove.SceneUpdate", "/can": "handeye.CanFrame"}
 """The schema of each topic besides /signals."""
 
 
@@ -174,6 +208,10 @@ class _Writer:
                  "translation": dict(zip("xyz", map(float, pose[:3, 3]), strict=True)),
                  "rotation": quaternion(pose[:3, :3])}
                 for name, pose in zip(self._pose_names, poses, strict=True)]})
+            links = [pose[:3, 3] for name, pose in zip(self._pose_names, poses, strict=True)
+                     if name.startswith(LINK_PREFIX)]
+            if links:
+                self._add("/arm", t, arm_scene(t, links))
         elif kind == b"C":
             for log_time, stamp, arbitration_id, extended, data in json.loads(payload):
                 self._add("/can", log_time, {"timestamp": stamp, "id": arbitration_id,

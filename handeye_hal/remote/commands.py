@@ -4,7 +4,8 @@ The file may be a whole scenario (only its ``[plant]`` table is read) or a file 
 table alone; ``--set KEY=VALUE`` overrides it (``--set plant.joints=3``). The server binds
 ``tcp://127.0.0.1:5555`` unless ``--endpoint`` names another address, prints the endpoint
 it bound on one line, and serves until interrupted (or, with ``--once``, until its first
-controller says goodbye or is lost).
+controller says goodbye or is lost). ``--live HOST:PORT`` streams the served plant as it
+runs (:mod:`handeye_hal.remote.view`) and writes it to ``--record`` (an MCAP file).
 """
 
 from __future__ import annotations
@@ -38,8 +39,16 @@ def _serve(args: argparse.Namespace) -> int:
                           "[plant] and its name")
     config = plugin_table(raw["plant"], "plant", "plants", default_registry)
     plant = construct(config, "plant", default_registry)
-    server = RigServer(plant, config.name, args.endpoint, master_timeout=args.master_timeout,
-                       step_period=args.step_period)
+    view = _view(plant, args, {"plant": raw["plant"]}) if args.live else None
+    try:
+        server = RigServer(plant, config.name, args.endpoint,
+                           master_timeout=args.master_timeout, step_period=args.step_period,
+                           on_step=view.on_step if view else None)
+    except BaseException:
+        plant.close()
+        if view is not None:
+            view.close({})
+        raise
     stop = threading.Event()
 
     def on_signal(signum: int, frame: Any) -> None:
@@ -48,17 +57,46 @@ def _serve(args: argparse.Namespace) -> int:
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
     if args.once:
         server.on_master_gone = stop.set
+
+    def ready(endpoint: str) -> None:
+        print(f"serving plant {config.name} on {endpoint}", flush=True)
+        if view is not None:
+            print(f"live view on {view.live_url} (recording {args.record})", flush=True)
+
     try:
-        server.serve(stop, ready=lambda endpoint: print(
-            f"serving plant {config.name} on {endpoint}", flush=True))
+        server.serve(stop, ready=ready)
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
         server.close()
+        if view is not None:
+            view.close(dict(server.counts))
     print(f"stopped: {server.counts['requests']} requests answered, "
           f"{server.counts['refused']} refused, {server.counts['garbage']} unreadable, "
           f"{server.counts['lost']} controllers lost", file=sys.stderr)
     return 0
+
+
+def _view(plant: Any, args: argparse.Namespace, config: dict[str, Any]) -> Any:
+    """The live view of ``--live`` (and its recording, ``--record``)."""
+    import tomli_w
+
+    from handeye_hal.remote.view import ServedView
+    from handeye_hal.scenario import split_address
+
+    try:
+        split_address(args.live, "--live")
+    except BaseException:
+        plant.close()
+        raise
+    if args.record is None:
+        args.record = Path("rig-serve.mcap")
+    try:
+        return ServedView(plant, args.record, args.live, tomli_w.dumps(config),
+                          period=args.live_period)
+    except BaseException:
+        plant.close()
+        raise
 
 
 def register(sub: Any) -> None:
@@ -83,6 +121,15 @@ def register(sub: Any) -> None:
     serve.add_argument("--step-period", type=float, default=0.005, metavar="SECONDS",
                        help="the server's own clock in real-time mode and in the safe "
                             "state (default 0.005)")
+    serve.add_argument("--live", metavar="HOST:PORT", default="",
+                       help="stream the plant's truth, camera frames, poses and arm over the "
+                            "Foxglove WebSocket protocol (e.g. 127.0.0.1:8765; extra live)")
+    serve.add_argument("--record", type=Path, default=None, metavar="FILE",
+                       help="with --live: the MCAP file written beside the stream (default "
+                            "rig-serve.mcap)")
+    serve.add_argument("--live-period", type=float, default=0.04, metavar="SECONDS",
+                       help="with --live: least plant time between two streamed steps "
+                            "(default 0.04)")
     serve.add_argument("--once", action="store_true",
                        help="stop when the first controller says goodbye or is lost")
     serve.set_defaults(func=_serve)

@@ -62,16 +62,21 @@ class RigServer:
         A master silent this long [s] is lost: safe state, and the next ``hello`` wins.
     step_period : float
         The server's own clock [s]: the plant's step in real-time mode and while orphaned.
+    on_step : callable, optional
+        Called with the plant after each of its steps, the lock held (the live view,
+        :class:`~handeye_hal.remote.view.ServedView`).
     """
 
     def __init__(self, plant: Plant, name: str, endpoint: str = "tcp://127.0.0.1:5555", *,
-                 master_timeout: float = 2.0, step_period: float = 0.005) -> None:
+                 master_timeout: float = 2.0, step_period: float = 0.005,
+                 on_step: Callable[[Plant], None] | None = None) -> None:
         import zmq  # the rig's extra
 
         if not master_timeout > 0 or not step_period > 0:
             raise HandeyeError(f"master_timeout ({master_timeout} s) and step_period "
                                f"({step_period} s) must be > 0")
         self.plant, self.name = plant, name
+        self._on_step = on_step
         self.master_timeout, self.step_period = master_timeout, step_period
         self._zmq = zmq
         self._context = zmq.Context()
@@ -213,7 +218,7 @@ class RigServer:
             return None
         if name == "step":
             if self._mode == "lockstep":
-                plant.step(float(op["dt"]))
+                self._step(float(op["dt"]))
             return None
         if name == "sense":
             out = readings(plant, self._last_sequence, op["truth"])
@@ -334,7 +339,7 @@ class RigServer:
             deadline += period
             with self._lock:
                 try:
-                    self.plant.step(period)
+                    self._step(period)
                 except Exception as exc:  # told to the master with its next request
                     log.exception("the plant failed to step on the server's clock; stopped")
                     self._clock_error = exc
@@ -344,6 +349,11 @@ class RigServer:
                 self._clock_stop.wait(delay)
             else:  # behind: do not try to catch up in a burst
                 deadline = time.monotonic()
+
+    def _step(self, dt: float) -> None:
+        self.plant.step(dt)
+        if self._on_step is not None:
+            self._on_step(self.plant)
 
     def close(self) -> None:
         """Stop the clock, close the socket and the plant; idempotent."""

@@ -91,3 +91,82 @@ def test_a_websocket_client_decodes_every_topic_of_a_live_run(tmp_path):
 def test_a_bad_live_address_is_refused_before_the_run():
     with pytest.raises(ConfigError, match=r"recording\.live: expected HOST:PORT"):
         load_scenario(SCENARIOS / "oscar-positioning.toml", ['recording.live = "8765"'])
+
+
+def test_a_served_rig_streams_its_plant_live_while_a_controller_drives_it(tmp_path):
+    """`handeye rig serve --live` (bemmel's view at the robot): a WebSocket client sees the
+    served OSCAR's truth, camera, poses and arm while a remote run drives it; the recorded
+    file carries the same."""
+    import subprocess
+    import sys
+
+    record = tmp_path / "served.mcap"
+    server = subprocess.Popen(
+        [sys.executable, "-m", "handeye_hal.cli", "rig", "serve",
+         str(SCENARIOS / "oscar-positioning.toml"), "--endpoint", "tcp://127.0.0.1:0",
+         "--live", "127.0.0.1:0", "--record", str(record), "--once"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        endpoint = server.stdout.readline().split()[-1]
+        line = server.stdout.readline()
+        assert line.startswith("live view on ws://127.0.0.1:"), line
+        url = line.split()[3]
+        import psutil
+
+        pids = {server.pid, *(c.pid for c in psutil.Process(server.pid).children(True))}
+        bound = [c.laddr.ip for c in psutil.net_connections(kind="inet")
+                 if c.status == psutil.CONN_LISTEN and c.pid in pids]
+        assert len(bound) >= 2 and set(bound) == {"127.0.0.1"}, bound  # rig and live view
+        scenario = load_scenario(SCENARIOS / "oscar-positioning.toml", [
+            *SHORT, "duration=8.0", f'plant = {{ name = "remote", endpoint = "{endpoint}" }}'])
+        result: dict = {}
+        runner = threading.Thread(target=lambda: result.update(run=run_scenario(
+            scenario, tmp_path / "run", realtime=True, progress=False)), daemon=True)
+        runner.start()
+        first, _ = watch(url, {"/signals", "/camera", "/tf", "/arm"})
+        runner.join(timeout=60)
+        assert server.wait(timeout=30) == 0
+    finally:
+        if server.poll() is None:
+            server.kill()
+            server.wait()
+        server.stdout.close()
+        server.stderr.close()
+    assert result["run"].status == "completed"
+    assert set(first) >= {"/signals", "/camera", "/tf", "/arm"}, first.keys()
+    assert len(first["/signals"]["truth.tool_position"]) == 3
+    frames = {t["child_frame_id"] for t in first["/tf"]["transforms"]}
+    assert {"tool", "camera", "link/link1", "link/link6"} <= frames
+    line = first["/arm"]["entities"][0]["lines"][0]
+    assert len(line["points"]) == 7  # the base and six links
+    tool = next(t for t in first["/tf"]["transforms"] if t["child_frame_id"] == "tool")
+    assert line["points"][-1] == tool["translation"]  # the arm ends at the tool
+    from mcap.reader import make_reader
+
+    with record.open("rb") as stream:
+        reader = make_reader(stream)
+        topics = {c.topic for c in reader.get_summary().channels.values()}
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert topics >= {"/signals", "/camera", "/tf", "/arm"}
+    assert int(metadata["served"]["masters"]) == 1
+
+
+def test_a_recorded_arm_run_draws_the_arm_of_its_description(tmp_path):
+    """run.mcap of an arm plant's run: /arm follows the URDF's links."""
+    pytest.importorskip("yourdfpy", reason="the URDF reader needs the extra `urdf`")
+    from handeye_plants.arm.urdf import resolve_package
+
+    if not resolve_package("package://example-robot-data/robots").is_dir():
+        pytest.skip("example-robot-data is not installed (test extra of handeye-plants)")
+    scenario = load_scenario(SCENARIOS / "ur5-positioning.toml",
+                             [*SHORT, "recording.mcap=true"])
+    result = run_scenario(scenario, tmp_path / "run", progress=False)
+    assert result.status == "completed"
+    from mcap.reader import make_reader
+
+    with (tmp_path / "run" / "run.mcap").open("rb") as stream:
+        arm = [json.loads(m.data) for _, c, m in make_reader(stream).iter_messages(
+            topics=["/arm"])]
+    assert len(arm) == result.ticks
+    points = arm[-1]["entities"][0]["lines"][0]["points"]
+    assert len(points) == 1 + 8  # the base and the path base_link ... tool0
