@@ -33,8 +33,9 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
+from handeye_hal.plant import LINK_PREFIX  # poses named so, base to tip: /arm draws them
 
-__all__ = ["HEADER", "LINK_PREFIX", "SCHEMAS", "arm_scene", "main", "quaternion"]
+__all__ = ["HEADER", "SCHEMAS", "arm_scene", "main", "quaternion"]
 
 HEADER = struct.Struct("<cdI")
 
@@ -64,9 +65,6 @@ SCHEMAS: dict[str, dict[str, Any]] = {
 }
 
 
-LINK_PREFIX = "link/"
-"""Poses named ``link/<name>``, in order from the base, are the arm's links: ``/arm``
-draws them."""
 _ARM_COLOUR = {"r": 1.0, "g": 0.55, "b": 0.1, "a": 1.0}
 _IDENTITY = {"position": {"x": 0.0, "y": 0.0, "z": 0.0},
              "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}

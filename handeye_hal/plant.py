@@ -105,6 +105,10 @@ class DeviceSet:
         )
 
 
+LINK_PREFIX = "link/"
+"""The prefix of the pose names of an arm's links (:meth:`Plant.poses`)."""
+
+
 class Steppable(ABC):
     """Something the simulated clock advances: a plant, or a lock-step hardware link."""
 
@@ -179,7 +183,8 @@ class Plant(Steppable):
 
     def poses(self) -> dict[str, FloatArray]:
         """Named ground-truth poses (4, 4) in the plant's base frame [m], for viewers
-        (MCAP's ``/tf``); none by default."""
+        (MCAP's ``/tf``); none by default. Poses named ``link/<name>`` (:data:`LINK_PREFIX`),
+        in order from the base, are the arm's links: viewers draw the arm through them."""
         return {}
 
     def truth(self) -> dict[str, FloatArray]:

@@ -24,7 +24,7 @@ import numpy as np
 from handeye_hal.arrays import FloatArray
 from handeye_hal.driver import Driver
 from handeye_hal.perception import Perception
-from handeye_hal.plant import Adjustable, DeviceSet, Plant, Steppable
+from handeye_hal.plant import LINK_PREFIX, Adjustable, DeviceSet, Plant, Steppable
 from handeye_hal.runlog import RunLog
 from handeye_hal.scene import offered
 from handeye_hal.signals import Signal
@@ -154,7 +154,8 @@ class Broadcast(Plant):
 def shadow_signals(shadows: Sequence[Shadow], primary: DeviceSet,
                    features: Sequence[Signal], poses: Sequence[str]) -> tuple[Signal, ...]:
     """The divergence signals: per shadow, its joint angles, pressures, every perceived
-    feature and every pose's position minus the primary's. ``features`` are the primary
+    feature and every pose's position minus the primary's (the arm's links, ``link/...``,
+    left out). ``features`` are the primary
     perception's qualified declarations (``features.<label>.<name>``), ``poses`` the
     primary plant's pose names."""
     out = []
@@ -176,6 +177,8 @@ def shadow_signals(shadows: Sequence[Shadow], primary: DeviceSet,
                               f"its {signal.description} minus the primary's", signal.shape,
                               signal.labels))
         for pose in poses if shadow.plant is not None else ():
+            if pose.startswith(LINK_PREFIX):  # the arm's drawing: its tool and camera say it
+                continue
             out.append(Signal(f"{prefix}.pose.{pose}", "m", f"distance of its {pose} from the "
                               "primary's"))
     return tuple(out)
@@ -209,6 +212,8 @@ def shadow_values(shadows: Sequence[Shadow], primary: Observation,
         if shadow.plant is not None and primary_poses:
             theirs = shadow.plant.poses()
             for name, pose in primary_poses.items():
+                if name.startswith(LINK_PREFIX):
+                    continue
                 other = theirs.get(name)
                 values[f"{prefix}.pose.{name}"] = math.nan if other is None else float(
                     np.linalg.norm(np.asarray(other)[:3, 3] - np.asarray(pose)[:3, 3]))

@@ -86,6 +86,9 @@ class RemotePlant(Plant):
         except BaseException:
             self._link.close()
             raise
+        # heard while the controller is busy between requests (training, a plot): only a
+        # dead controller process is taken for lost
+        self._link.start_keepalive(float(about["master_timeout"]) / 4)
         self.served = str(about["plant"])
         """The registered name of the served plant."""
         self._stochastic = bool(about["stochastic"])

@@ -7,6 +7,7 @@ server's errors as this side's classes (:data:`REMOTE_ERRORS`).
 
 from __future__ import annotations
 
+import threading
 import time
 import uuid
 from collections.abc import Callable
@@ -14,7 +15,7 @@ from typing import Any
 
 from handeye_hal import errors
 from handeye_hal.errors import DeviceError, HandeyeError
-from handeye_hal.remote.wire import WireError, decode, encode
+from handeye_hal.remote.wire import KEEPALIVE_SUFFIX, WireError, decode, encode
 
 __all__ = ["REMOTE_ERRORS", "RemoteRigError", "RigBusyError", "RigLink"]
 
@@ -48,8 +49,11 @@ class RigLink:
         self._socket.setsockopt(zmq.LINGER, 0)
         # our own identity, so a reconnect (a link that dropped for a moment) is still
         # the master and not a stranger to the server
-        self._socket.setsockopt(zmq.ROUTING_ID, uuid.uuid4().bytes)
+        self._identity = uuid.uuid4().bytes
+        self._socket.setsockopt(zmq.ROUTING_ID, self._identity)
         self._socket.connect(endpoint)
+        self._keepalive: threading.Thread | None = None
+        self._keepalive_stop = threading.Event()
         self._next_id = 0
         self.queued: list[dict[str, Any]] = []
         self.unawaited: set[int] = set()
@@ -131,6 +135,34 @@ class RigLink:
         self.round_trips.append(time.perf_counter() - started)
         return results[-1]
 
+    def start_keepalive(self, interval: float) -> None:
+        """Tell the server every ``interval`` seconds that this controller lives, from a
+        thread with a socket of its own (identity: ours + ``.alive``), until :meth:`close`."""
+        if self._keepalive is not None:
+            return
+        self._keepalive = threading.Thread(target=self._keep_alive, args=(interval,),
+                                           name="handeye-rig-keepalive", daemon=True)
+        self._keepalive.start()
+
+    def _keep_alive(self, interval: float) -> None:
+        zmq = self._zmq
+        socket = self._context.socket(zmq.DEALER)
+        socket.setsockopt(zmq.LINGER, 0)
+        socket.setsockopt(zmq.ROUTING_ID, self._identity + KEEPALIVE_SUFFIX)
+        socket.connect(self.endpoint)
+        try:
+            while not self._keepalive_stop.wait(interval):
+                socket.send(encode({"id": 0, "ops": [{"op": "alive"}]}), zmq.NOBLOCK)
+                while socket.poll(0):  # the answers only say it was heard
+                    socket.recv(zmq.NOBLOCK)
+        except zmq.ZMQError:
+            pass  # the context is closing
+        finally:
+            socket.close()
+
     def close(self) -> None:
+        self._keepalive_stop.set()
+        if self._keepalive is not None:
+            self._keepalive.join(timeout=5.0)
         self._socket.close()
         self._context.term()

@@ -30,7 +30,14 @@ import numpy as np
 from handeye_hal.errors import HandeyeError
 from handeye_hal.plant import Plant
 from handeye_hal.remote.describe import describe_plant, frame_to_wire, readings
-from handeye_hal.remote.wire import VERSION, WireError, check_request, decode, encode
+from handeye_hal.remote.wire import (
+    KEEPALIVE_SUFFIX,
+    VERSION,
+    WireError,
+    check_request,
+    decode,
+    encode,
+)
 from handeye_hal.types import CommandMode, JointCommand
 
 __all__ = ["RigServer", "SCENE_METHODS"]
@@ -145,6 +152,8 @@ class RigServer:
             log.warning("refused a request: %s", exc)
             return encode({"id": request_id, "error": {"kind": "WireError", "op": None,
                                                        "message": str(exc)}})
+        if ops[0]["op"] == "alive":
+            return self._alive(identity, request_id)
         if ops[0]["op"] == "hello":
             refusal = self._hello(identity, ops[0])
             if refusal is not None:
@@ -184,6 +193,17 @@ class RigServer:
         self.counts["requests"] += 1
         return encode({"id": request_id, "results": results})
 
+    def _alive(self, identity: bytes, request_id: int | None) -> bytes:
+        """The master's keep-alive, from its second socket (``<identity>.alive``): it is
+        heard, so a controller busy longer than ``master_timeout`` between two requests
+        (training, a plot) is not taken for dead while its process lives."""
+        if self._master is None or identity != self._master + KEEPALIVE_SUFFIX:
+            return encode({"id": request_id, "error": {
+                "kind": "RemoteRigError", "op": 0,
+                "message": "a keep-alive from a controller that is not the rig's master"}})
+        self._heard = time.monotonic()
+        return encode({"id": request_id, "results": [None]})
+
     def _hello(self, identity: bytes, op: Mapping[str, Any]) -> dict[str, Any] | None:
         """Take ``identity`` as master, or say why not."""
         if self._master is not None and identity != self._master:
@@ -211,7 +231,8 @@ class RigServer:
             self._activate()
             if self._mode == "realtime":
                 self._start_clock()
-            return {"protocol": VERSION, **describe_plant(plant, self.name)}
+            return {"protocol": VERSION, "master_timeout": self.master_timeout,
+                    **describe_plant(plant, self.name)}
         if name == "reset":
             plant.reset(op["seed"])
             self._last_sequence = None

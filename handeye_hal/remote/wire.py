@@ -28,11 +28,13 @@ import numpy as np
 
 from handeye_hal.errors import HandeyeError
 
-__all__ = ["DTYPES", "MAX_BYTES", "OPS", "VERSION", "WireError", "check_request", "decode",
-           "encode"]
+__all__ = ["DTYPES", "KEEPALIVE_SUFFIX", "MAX_BYTES", "OPS", "VERSION", "WireError",
+           "check_request", "decode", "encode"]
 
-VERSION = 1
-"""The protocol version this side speaks."""
+VERSION = 2
+"""The protocol version this side speaks (2: the master's keep-alive, ``alive``)."""
+KEEPALIVE_SUFFIX = b".alive"
+"""The master's keep-alive socket has the master's identity and this suffix."""
 
 MAX_BYTES = 64 * 1024 * 1024
 """Largest message accepted [bytes] (a 4K colour frame is 25 MB)."""
@@ -142,6 +144,7 @@ OPS: dict[str, dict[str, tuple[type, ...]]] = {
     "get_state": {},
     "set_state": {"state": (dict,)},
     "bye": {},
+    "alive": {},
 }
 """Every op and the types of its arguments (all required, no others allowed)."""
 

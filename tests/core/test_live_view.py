@@ -137,18 +137,23 @@ def test_a_served_rig_streams_its_plant_live_while_a_controller_drives_it(tmp_pa
     assert len(first["/signals"]["truth.tool_position"]) == 3
     frames = {t["child_frame_id"] for t in first["/tf"]["transforms"]}
     assert {"tool", "camera", "link/link1", "link/link6"} <= frames
-    line = first["/arm"]["entities"][0]["lines"][0]
-    assert len(line["points"]) == 7  # the base and six links
-    tool = next(t for t in first["/tf"]["transforms"] if t["child_frame_id"] == "tool")
-    assert line["points"][-1] == tool["translation"]  # the arm ends at the tool
+    assert len(first["/arm"]["entities"][0]["lines"][0]["points"]) == 7  # base, six links
     from mcap.reader import make_reader
 
     with record.open("rb") as stream:
         reader = make_reader(stream)
         topics = {c.topic for c in reader.get_summary().channels.values()}
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        stream.seek(0)
+        last: dict = {}
+        for _, channel, message in make_reader(stream).iter_messages(topics=["/tf", "/arm"]):
+            last[channel.topic] = (message.log_time, json.loads(message.data))
     assert topics >= {"/signals", "/camera", "/tf", "/arm"}
     assert int(metadata["served"]["masters"]) == 1
+    assert last["/tf"][0] == last["/arm"][0]  # written together, each step
+    tool = next(t for t in last["/tf"][1]["transforms"] if t["child_frame_id"] == "tool")
+    points = last["/arm"][1]["entities"][0]["lines"][0]["points"]
+    assert points[-1] == tool["translation"]  # the arm ends at the tool
 
 
 def test_a_recorded_arm_run_draws_the_arm_of_its_description(tmp_path):

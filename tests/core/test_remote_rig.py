@@ -148,6 +148,31 @@ def test_a_lost_controller_leaves_the_plant_vented_and_a_new_one_may_connect():
             again.close()
 
 
+def test_a_busy_controller_is_kept_alive_and_a_strangers_keepalive_is_refused():
+    """A controller that sends nothing for three master timeouts (training, a plot) is
+    not taken for lost while its process lives: its link's keep-alive is heard."""
+    with served("fake-arm") as server:  # master_timeout 0.5 s
+        plant = RemotePlant(endpoint=server.endpoint)
+        try:
+            plant.reset(0)
+            time.sleep(1.5)
+            plant.step(0.01)  # still the master
+            assert server.counts["lost"] == 0
+            context = zmq.Context()
+            stranger = context.socket(zmq.DEALER)
+            stranger.setsockopt(zmq.ROUTING_ID, b"someone.alive")
+            stranger.connect(server.endpoint)
+            try:
+                stranger.send(encode({"id": 1, "ops": [{"op": "alive"}]}))
+                assert stranger.poll(5000)
+                assert "not the rig's master" in decode(stranger.recv())["error"]["message"]
+            finally:
+                stranger.close()
+                context.term()
+        finally:
+            plant.close()
+
+
 def test_a_server_that_dies_fails_the_run_within_the_timeout_with_its_log_whole(tmp_path):
     server = subprocess.Popen(
         [sys.executable, "-m", "handeye_hal.cli", "rig", "serve",
@@ -178,14 +203,14 @@ def test_a_rig_that_answers_garbage_or_another_version_is_one_line():
     fake = context.socket(zmq.ROUTER)
     port = fake.bind_to_random_port("tcp://127.0.0.1")
     replies = [b"\x93not msgpack at all", encode({"id": 1, "results": [None]})
-               .replace(b"\xa1v\x01", b"\xa1v\x07")]
+               .replace(b"\xa1v\x02", b"\xa1v\x07")]
 
     def answer(reply: bytes) -> None:
         identity, _ = fake.recv_multipart()
         fake.send_multipart([identity, reply])
 
     for reply, expected in zip(replies, ("cannot read: not a msgpack message",
-                                         "protocol version 7, but this side speaks version 1"),
+                                         "protocol version 7, but this side speaks version 2"),
                                strict=True):
         thread = threading.Thread(target=answer, args=(reply,), daemon=True)
         thread.start()
@@ -216,11 +241,11 @@ def test_the_server_refuses_garbage_and_other_versions_and_goes_on():
             client.send(encode({"id": 6, "ops": [{"op": "sense", "truth": False}]}))  # no hello
             assert client.poll(5000)
             assert "begin with hello" in decode(client.recv())["error"]["message"]
-            client.send(msgpack.packb({"v": 2, "id": 7, "ops": [{"op": "time"}]}))
+            client.send(msgpack.packb({"v": 3, "id": 7, "ops": [{"op": "time"}]}))
             assert client.poll(5000)
             raw = msgpack.unpackb(client.recv())
-            assert raw["v"] == VERSION and "protocol version 2, but this side speaks " \
-                "version 1" in raw["error"]["message"]
+            assert raw["v"] == VERSION and "protocol version 3, but this side speaks " \
+                "version 2" in raw["error"]["message"]
         finally:
             client.close()
             context.term()
