@@ -21,7 +21,6 @@ protocol version fails the run with one line (:class:`RemoteRigError`).
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Mapping
 from types import MappingProxyType
 from typing import Any, Literal
@@ -150,7 +149,6 @@ class RemotePlant(Plant):
         link = self._link
         request_id = link.send([{"op": "sense", "truth": False}])
         link.sensing.add(request_id)
-        started = time.perf_counter()
         results = link.receive(request_id, self.deadline)
         if results is None and link.newest_readings is not None:
             link.late += 1
@@ -160,7 +158,6 @@ class RemotePlant(Plant):
         if results is None:
             raise RemoteRigError(f"the rig at {link.endpoint} did not answer sense within "
                                  f"{link.timeout:g} s")
-        link.round_trips.append(time.perf_counter() - started)
         return results[-1]
 
     @property

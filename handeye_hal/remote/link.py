@@ -68,7 +68,9 @@ class RigLink:
         self.on_readings: Callable[[Any], None] | None = None
         """Given every sensing answer as it is read, late or not (the frame cache)."""
         self.round_trips: list[float] = []
-        """Wall time of each request's round trip [s]."""
+        """Wall time of each answered request's round trip [s], late answers included
+        (counted when they come)."""
+        self._sent_at: dict[int, float] = {}
 
     def send(self, ops: list[dict[str, Any]]) -> int:
         """Send the queued ops and ``ops``; the request's id."""
@@ -78,6 +80,7 @@ class RigLink:
             self._socket.send(encode({"id": self._next_id, "ops": ops}), self._zmq.NOBLOCK)
         except self._zmq.ZMQError as exc:
             raise RemoteRigError(f"cannot send to the rig at {self.endpoint}: {exc}") from exc
+        self._sent_at[self._next_id] = time.perf_counter()
         return self._next_id
 
     def receive(self, request_id: int, wait: float) -> list[Any] | None:
@@ -98,6 +101,9 @@ class RigLink:
                 raise RemoteRigError(f"the rig at {self.endpoint} answered something this "
                                      f"side cannot read: {exc}") from exc
             got = reply.get("id")
+            sent = self._sent_at.pop(got, None) if isinstance(got, int) else None
+            if sent is not None:
+                self.round_trips.append(time.perf_counter() - sent)
             error = reply.get("error")
             if error is not None and (got == request_id or got in self.unawaited or
                                       got is None):
@@ -124,7 +130,6 @@ class RigLink:
 
     def call(self, op: dict[str, Any], wait: float | None = None) -> Any:
         """Send the queue and ``op``; ``op``'s result (the queue's are None)."""
-        started = time.perf_counter()
         request_id = self.send([op])
         results = self.receive(request_id, self.timeout if wait is None else wait)
         if results is None:
@@ -132,7 +137,6 @@ class RigLink:
                 f"the rig at {self.endpoint} did not answer {op['op']} within "
                 f"{self.timeout if wait is None else wait:g} s (is `handeye rig serve` "
                 "running there, and reachable?)")
-        self.round_trips.append(time.perf_counter() - started)
         return results[-1]
 
     def start_keepalive(self, interval: float) -> None:

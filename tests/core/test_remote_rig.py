@@ -290,6 +290,10 @@ def test_real_time_mode_counts_late_replies_and_runs_on_the_servers_clock(tmp_pa
     manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
     assert manifest["plant"]["mode"] == "realtime"
     assert manifest["plant"]["late"] > 0  # a microsecond is never enough
+    # the late answers' round trips count too (they are longer than the deadline), and
+    # every tick's sensing and command was answered
+    assert manifest["plant"]["requests"] >= 2 * manifest["plant"]["late"]
+    assert manifest["plant"]["round_trip_ms"]["median"] > 1e-3
     log = load_log(tmp_path / "run")
     assert np.ptp(log["q"]) > 0  # the joint moved on the server's clock
 
