@@ -41,6 +41,9 @@ class Perceiver(ABC):
     """
 
     attends: bool = False
+    reads: str = "frame"
+    """What the perceiver measures: ``"frame"`` (the image) or ``"scene"`` (a
+    feature-sensing camera's measurements on the frame, ``Frame.features``)."""
     conformance: Mapping[str, Any] = MappingProxyType({})
     """Parameters for the conformance checker, whose fake camera has 80 × 64 px frames."""
 

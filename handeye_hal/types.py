@@ -193,16 +193,24 @@ class Frame:
         Read-only pixels.
     sequence : int
         Frame counter, increasing by one per new frame; equal values mean the same frame.
+    features : mapping of str to array
+        What a feature-sensing camera measured of the scene instead of imaging it (a
+        declared condition of the rig, e.g. OSCAR's ``sensor = "features"``: the object's
+        exact projected ``centre`` [px from the image centre], ``area`` [px^2], ``visible``
+        and ``complete``); read by perceivers that say they read the scene (perceiver
+        ``scene``). Empty for an ordinary camera.
     """
 
     t: float
     image: NDArray[np.uint8]
     sequence: int
+    features: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         image = np.array(self.image, dtype=np.uint8)
         image.setflags(write=False)
         object.__setattr__(self, "image", image)
+        object.__setattr__(self, "features", MappingProxyType(dict(self.features)))
 
 
 @dataclass(frozen=True)

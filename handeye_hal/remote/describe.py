@@ -100,6 +100,8 @@ def frame_to_wire(frame: Frame, with_image: bool = True) -> dict[str, Any]:
     out: dict[str, Any] = {"t": frame.t, "sequence": frame.sequence}
     if with_image:
         out["image"] = frame.image
+        if frame.features:  # a feature-sensing camera's measurements come with the frame
+            out["features"] = {k: np.asarray(v) for k, v in frame.features.items()}
     return out
 
 
@@ -108,7 +110,11 @@ def frame_from_wire(data: Mapping[str, Any], cached: Frame | None) -> Frame:
     if "image" in data:
         image = np.asarray(data["image"], dtype=np.uint8)
         image.setflags(write=False)
-        return Frame(t=float(data["t"]), image=image, sequence=int(data["sequence"]))
+        features = data.get("features", {})
+        if not isinstance(features, Mapping):
+            raise WireError(f"a frame's features must be a map, got {type(features).__name__}")
+        return Frame(t=float(data["t"]), image=image, sequence=int(data["sequence"]),
+                     features={str(k): np.asarray(v) for k, v in features.items()})
     if cached is None or cached.sequence != data["sequence"]:
         raise WireError(f"frame {data.get('sequence')} came without its image, and it is not "
                         "the frame this side holds")

@@ -132,15 +132,21 @@ class FakeCamera(Camera):
     """A grey camera seeing a white disc whose image position follows joints 1 and 2.
 
     At zero joint angles the disc is ``offset`` [px] from the image centre; turning joint
-    1 (2) moves it in x (y), so a camera controller has something to correct.
+    1 (2) moves it in x (y), so a camera controller has something to correct. With
+    ``senses_features`` each frame also carries the disc's exact centre and area
+    (``Frame.features``, as a feature-sensing camera's).
     """
+
+    RADIUS = 0.08
+    """The disc's radius, a share of the image's width."""
 
     def __init__(self, state: _State, *, width: int = 80, height: int = 64,
                  frame_period: float = 0.04, offset: tuple[float, float] = (0.0, 0.0),
-                 name: str = "fake-arm.camera") -> None:
+                 name: str = "fake-arm.camera", senses_features: bool = False) -> None:
         super().__init__(name)
         self._state = state
         self._offset = offset
+        self._senses = senses_features
         f = 0.8 * width
         self._intrinsics = CameraIntrinsics(
             width=width, height=height,
@@ -167,9 +173,13 @@ class FakeCamera(Camera):
         k = self._intrinsics
         sequence = math.floor(self._state.t / k.frame_period + 1e-9)
         x, y = self.blob_position()
-        disc = (self._xx - x) ** 2 + (self._yy - y) ** 2 <= (0.08 * k.width) ** 2
+        radius = self.RADIUS * k.width
+        disc = (self._xx - x) ** 2 + (self._yy - y) ** 2 <= radius ** 2
         image = np.where(disc, 255, 0).astype(np.uint8)
-        return Frame(t=sequence * k.frame_period, image=image, sequence=sequence)
+        features = {"visible": 1.0, "centre": np.array([x - k.width / 2, y - k.height / 2]),
+                    "area": math.pi * radius ** 2, "complete": 1.0} if self._senses else {}
+        return Frame(t=sequence * k.frame_period, image=image, sequence=sequence,
+                     features=features)
 
 
 class FakeGripper(Gripper):
@@ -215,6 +225,8 @@ class FakeArmPlant(Plant):
         Add a camera (80×64 px, 40 ms).
     camera_offset : (float, float)
         Where the camera's disc appears at zero joint angles [px from the image centre].
+    camera_features : bool
+        The camera also senses the disc's features (``Frame.features``).
     gripper : bool
         Add a gripper.
     noise : float
@@ -229,7 +241,8 @@ class FakeArmPlant(Plant):
                  joint_range: Radians = 1.5, max_velocity: RadiansPerSecond = 3.0,
                  valves: bool = False, supply: Pascals = 5e5,
                  pressure_time_constant: Seconds = 0.05, camera: bool = False,
-                 camera_offset: tuple[float, float] = (0.0, 0.0), gripper: bool = False,
+                 camera_offset: tuple[float, float] = (0.0, 0.0),
+                 camera_features: bool = False, gripper: bool = False,
                  noise: Radians = 0.0, rest_tolerance: Radians = 1e-4) -> None:
         if joints < 1:
             raise ConfigError(f"must be >= 1, got {joints}", path="joints")
@@ -256,7 +269,8 @@ class FakeArmPlant(Plant):
         self._devices = DeviceSet(
             robot=self._robot,
             valves=FakeValve(self._state, supply=supply) if valves else None,
-            camera=FakeCamera(self._state, offset=camera_offset) if camera else None,
+            camera=FakeCamera(self._state, offset=camera_offset,
+                              senses_features=camera_features) if camera else None,
             gripper=FakeGripper(self._state) if gripper else None,
         )
 

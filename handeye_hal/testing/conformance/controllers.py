@@ -41,16 +41,19 @@ CAMERA_OFFSET = (20.0, 12.0)
 """Where the fake camera shows its disc at zero joint angles [px from the centre]."""
 
 
-def rig_for(requires: frozenset[str], joints: int = 3) -> FakeArmPlant:
+def rig_for(requires: frozenset[str], joints: int = 3,
+            sensed_features: bool = False) -> FakeArmPlant:
     """A fake plant offering the roles in ``requires``.
 
     Pressure-driven controllers get valves (two channels per joint, read-only encoders);
     others get a position/velocity-commanded arm whose set-points are reached quickly
-    and exactly, and a camera seeing a disc off the image centre.
+    and exactly, and a camera seeing a disc off the image centre (with
+    ``sensed_features``, also sensing its features on each frame).
     """
     return FakeArmPlant(joints=joints, valves="valves" in requires,
                         camera="camera" in requires, gripper="gripper" in requires,
-                        time_constant=0.05, camera_offset=CAMERA_OFFSET)
+                        time_constant=0.05, camera_offset=CAMERA_OFFSET,
+                        camera_features=sensed_features)
 
 
 def perception_for(spec: Mapping[str, Mapping[str, Any]],

@@ -22,7 +22,9 @@ def check_perceiver(factory: Callable[..., Perceiver], params: dict[str, Any] | 
     frame of a camera whose disc moves, the same features for the same frame, and (if it
     attends) attention accepted."""
     report = Report(f"perceiver {getattr(factory, '__name__', factory)!s}")
-    plant = rig_for(frozenset({"robot", "camera"}))
+    # a perceiver that reads the scene gets a camera that senses it
+    plant = rig_for(frozenset({"robot", "camera"}),
+                    sensed_features=getattr(factory, "reads", "frame") == "scene")
     try:
         camera, robot = plant.devices.camera, plant.devices.robot
         assert camera is not None and robot is not None

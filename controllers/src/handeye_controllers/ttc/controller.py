@@ -48,7 +48,7 @@ from handeye_hal.errors import ConfigError, UsageError, unobserved
 from handeye_hal.signals import Signal
 from handeye_hal.types import Command, CommandMode, JointCommand, Observation, Reference
 
-__all__ = ["TimeToContactController"]
+__all__ = ["TimeToContactController", "thesis_noise", "thesis_sigma"]
 
 THESIS_INPUTS = 20
 DIFFERENCE_INPUTS = 22
@@ -62,6 +62,24 @@ CHANGE_SCALE = np.array([0.3, 0.3, 100.0])
 """Input scale of the second difference over ξz: f·Δ²X/Z [px], Δ²Z/Z [1] per tick²."""
 SPEED_SCALE = 5.0
 """Input scale of θ' [rad/s]."""
+
+
+def thesis_sigma(area: float, level: float) -> FloatArray | None:
+    """5.6.1's per-frame standard deviation of ξ (x, y, z) at noise level ``level`` for a
+    blob of ``area`` [px^2]: level · (0.010/√A, 0.016/√A, 0.0036·√A/(2A√A)); None at level
+    0."""
+    if not level > 0:
+        return None
+    root = math.sqrt(area)
+    return level * np.array([0.010 / root, 0.016 / root, 0.0018 / area])
+
+
+def thesis_noise(xi0: FloatArray, xi1: FloatArray, sigma: FloatArray,
+                 rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
+    """ξ0 and ξ1 (3,) with 5.6.1's noise: σ(ξ0) = 2σ, σ(ξ1) = 7σ (``sigma`` from
+    :func:`thesis_sigma`; 2 and 7 are 5.32's spreads of a fit over about six frames)."""
+    return (xi0 + 2.0 * sigma * rng.standard_normal(3),
+            xi1 + 7.0 * sigma * rng.standard_normal(3))
 
 
 class TimeToContactController(Controller, LearnedState):
@@ -96,6 +114,17 @@ class TimeToContactController(Controller, LearnedState):
         Largest random acceleration while only watching [rad/s²], new every tick (0: none).
     perceiver : str
         Label of the blob perceiver.
+    input_noise : float
+        The thesis's noise study (5.6.1), level l (0: none): normal noise added to the
+        interpolated ξ0 and ξ1 of every measured frame, with σ(ξ0) = 2l·σ and σ(ξ1) = 7l·σ
+        per axis (the standard deviations a fit over M frames gives, 5.32), σ = 0.010/√A,
+        0.016/√A and 0.0018/A for x, y and z (chapter 3's σx = 0.010·√A, σy = 0.016·√A,
+        σA = 0.0036·√A px per frame, in ξ's units; A the frame's area [px^2]); with
+        ``inputs = "differences"`` each frame's ξ, which the network sees, gets the noise of
+        ξ0 too. It reaches the network's inputs, its learning samples and the
+        criterionator, as in the thesis ("noise is present in the measurements, and also in
+        the learning samples"). Meant for a feature-sensing camera (the thesis's
+        condition); a rendering camera has its own noise (plant ``noise``).
     """
 
     requires = frozenset({"robot", "camera"})
@@ -109,7 +138,8 @@ class TimeToContactController(Controller, LearnedState):
                  learning: Literal["inline", "thread", "process", "frozen"] = "inline",
                  exploration: float = 0.5, order: float = 2.0,
                  inputs: Literal["differences", "thesis"] = "differences",
-                 babble: float = 1.5, perceiver: str = "object") -> None:
+                 babble: float = 1.5, perceiver: str = "object",
+                 input_noise: float = 0.0) -> None:
         super().__init__(rig)
         rig.require_features("time-to-contact", perceiver, BLOB_FEATURES)
         if CommandMode.ACCELERATION not in rig.command_modes:
@@ -124,7 +154,7 @@ class TimeToContactController(Controller, LearnedState):
         if window < 3:
             raise ConfigError(f"must be >= 3 ticks (a quadratic), got {window}", path="window")
         for name, amount in (("exploration", exploration), ("order", order),
-                             ("babble", babble)):
+                             ("babble", babble), ("input_noise", input_noise)):
             if amount < 0:
                 raise ConfigError(f"must be >= 0, got {amount}", path=name)
         if learning not in LEARNERS:
@@ -142,6 +172,7 @@ class TimeToContactController(Controller, LearnedState):
         self.learning, self.exploration = learning, exploration
         self.order = order or None
         self.babble = babble
+        self.input_noise = input_noise
         limits = rig.joint_limits
         if limits is None:
             raise ConfigError("the rig describes no joint limits")
@@ -209,16 +240,22 @@ class TimeToContactController(Controller, LearnedState):
         features = observation.features[self.perceiver]
         seen = Seen.of(features)
         measured = seen.visible and bool(features.get("complete", 1.0)) and seen.area > 0
-        raw = visual_state(seen.x, seen.y, seen.area) if measured else None
+        clean = visual_state(seen.x, seen.y, seen.area) if measured else None
+        sigma = thesis_sigma(seen.area, self.input_noise) if clean is not None else None
+        raw = clean
+        if sigma is not None and clean is not None and self.inputs == "differences":
+            raw = clean + 2.0 * sigma * self._rng.standard_normal(3)
         last = self._last[1] if self._last is not None and \
             self._last[0] == self._tick - 1 else None
         self._last = (self._tick, raw) if raw is not None else None
-        if raw is not None:
-            self._interpolator.add(self._tick, raw)
+        if clean is not None:
+            self._interpolator.add(self._tick, clean)
         if not self._interpolator.ready:
             self._previous = None
             return Command()
         xi0, xi1 = self._interpolator.estimate(self._tick)
+        if sigma is not None:  # 5.6.1: on ξ0 and ξ1, after the fit
+            xi0, xi1 = thesis_noise(xi0, xi1, sigma, self._rng)
         self._learn(raw, last, xi0, xi1, state, ddq)
         self._remaining = remaining_s / period
         if not self._remaining >= 1.0:  # only watching (babbling), or contact is due now

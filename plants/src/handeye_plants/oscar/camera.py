@@ -22,7 +22,7 @@ import numpy as np
 
 from handeye_hal.arrays import FloatArray
 
-__all__ = ["LensEffects", "render", "project"]
+__all__ = ["LensEffects", "measure", "render", "project"]
 
 WIDTH, HEIGHT = 512, 480
 FOCAL = 700.0
@@ -73,23 +73,81 @@ def project(points_camera: FloatArray, effects: LensEffects) -> FloatArray:
     return np.column_stack([cx + u, cy + v])
 
 
+def _rim(T_base_camera: FloatArray, centre: FloatArray, radius: float) -> FloatArray:
+    """The disc's rim (96, 3) in the camera frame [m]."""
+    angles = np.linspace(0.0, 2 * math.pi, 96, endpoint=False)
+    rim = np.column_stack([centre[0] + radius * np.cos(angles),
+                           centre[1] + radius * np.sin(angles), np.zeros(angles.size)])
+    rotation, origin = T_base_camera[:3, :3], T_base_camera[:3, 3]
+    return (rim - origin) @ rotation  # = R^T (p − t) for each row
+
+
+def _position_noise(pixels: FloatArray, effects: LensEffects,
+                    rng: np.random.Generator) -> FloatArray:
+    """The rim shifted by the frame's position noise (section 3.1.2), if it is on."""
+    if not effects.noise:
+        return pixels
+    area = cv2.contourArea(pixels.astype(np.float32))
+    sigma = effects.noise_level * np.array([0.010, 0.016]) * math.sqrt(max(area, 0.0))
+    return pixels + rng.normal(0.0, 1.0, 2) * sigma
+
+
+NEAREST = 1e-4
+"""Nearest a rim point may be to the lens for the feature sensor to measure the disc [m]."""
+
+
+def measure(T_base_camera: FloatArray, centre: FloatArray, radius: float,
+            effects: LensEffects, rng: np.random.Generator,
+            frame_edge: bool = True) -> dict[str, FloatArray]:
+    """What a feature sensor reports instead of an image (simmel's camera, thesis
+    appendix E): the projected disc's exact centre (its centroid, [px from the image
+    centre], as the moments of a perfectly rendered and measured disc give) and area
+    [px^2], from the same rim, lens model and position noise as :func:`render`.
+
+    With ``frame_edge`` the sensor sees what lies inside the image: the polygon is cut at
+    the image's border (``complete`` 0 when it was); without it the whole disc is measured
+    however near (an unbounded image plane), ``complete`` always 1. ``visible`` is 0 when
+    the disc is behind the lens, nearer than :data:`NEAREST`, or outside the image."""
+    lost = {"visible": np.array(0.0), "centre": np.full(2, np.nan), "area": np.array(0.0),
+            "complete": np.array(0.0)}
+    in_camera = _rim(T_base_camera, centre, radius)
+    if np.any(in_camera[:, 2] <= NEAREST):
+        return lost
+    pixels = _position_noise(project(in_camera, effects), effects, rng)
+    complete = 1.0
+    if frame_edge:
+        border = np.array([[-0.5, -0.5], [WIDTH - 0.5, -0.5], [WIDTH - 0.5, HEIGHT - 0.5],
+                           [-0.5, HEIGHT - 0.5]])
+        inside = np.all((pixels >= -0.5) & (pixels <= border[2]))
+        if not inside:
+            complete = 0.0
+            area, cut = cv2.intersectConvexConvex(pixels.astype(np.float32),
+                                                  border.astype(np.float32))
+            if cut is None or area <= 0:
+                return lost
+            pixels = cut.reshape(-1, 2).astype(float)
+    x, y = pixels[:, 0], pixels[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y  # the shoelace formula's terms (float64: exact enough)
+    area = 0.5 * cross.sum()
+    if not abs(area) > 0:
+        return lost
+    cx = ((x + xn) * cross).sum() / (6 * area)
+    cy = ((y + yn) * cross).sum() / (6 * area)
+    return {"visible": np.array(1.0),
+            "centre": np.array([cx - WIDTH / 2, cy - HEIGHT / 2]),
+            "area": np.array(abs(area)), "complete": np.array(complete)}
+
+
 def render(T_base_camera: FloatArray, centre: FloatArray, radius: float,
            effects: LensEffects, rng: np.random.Generator) -> np.ndarray:
     """An 8-bit image (480, 512) of a white disc of ``radius`` [m] at ``centre`` (x, y) on
     the table (z = 0), seen from the camera at ``T_base_camera`` (4, 4)."""
     image = np.full((HEIGHT, WIDTH), TABLE, dtype=np.uint8)
-    angles = np.linspace(0.0, 2 * math.pi, 96, endpoint=False)
-    rim = np.column_stack([centre[0] + radius * np.cos(angles),
-                           centre[1] + radius * np.sin(angles), np.zeros(angles.size)])
-    rotation, origin = T_base_camera[:3, :3], T_base_camera[:3, 3]
-    in_camera = (rim - origin) @ rotation  # = R^T (p − t) for each row
+    in_camera = _rim(T_base_camera, centre, radius)
     if np.any(in_camera[:, 2] <= 0.01):
         return image  # the object is behind or at the lens
-    pixels = project(in_camera, effects)
-    if effects.noise:
-        area = cv2.contourArea(pixels.astype(np.float32))
-        sigma = effects.noise_level * np.array([0.010, 0.016]) * math.sqrt(max(area, 0.0))
-        pixels = pixels + rng.normal(0.0, 1.0, 2) * sigma
+    pixels = _position_noise(project(in_camera, effects), effects, rng)
     # a rim projected absurdly far (the disc nearly edge-on at the lens) is not drawn:
     # its fixed-point vertices would overflow
     if effects.exact_coverage:
@@ -116,8 +174,11 @@ def _fill_exact(image: np.ndarray, pixels: FloatArray) -> None:
     factor = int(np.clip(FINE_SIDE // max(width, height), 2, SUPERSAMPLE))
     fine = np.zeros((height * factor, width * factor), dtype=np.uint8)
     shift = 4
-    # sub-pixel k spans [k, k+1) of the fine grid, its centre at k + 1/2
-    vertices = (pixels - low) * factor - 0.5
+    # pixel j covers [j − 1/2, j + 1/2) (its centre at j, as OpenCV's anti-aliased fill and
+    # the moments take it), so fine pixel k of the box covers
+    # [low − 1/2 + k/factor, low − 1/2 + (k+1)/factor); fillPoly fills it when its centre,
+    # fine coordinate k, is inside: a point p is at fine coordinate (p − low + 1/2)·factor − 1/2
+    vertices = (pixels - low + 0.5) * factor - 0.5
     cv2.fillPoly(fine, [np.round(vertices * (1 << shift)).astype(np.int32)], 255,
                  lineType=cv2.LINE_8, shift=shift)
     share = cv2.resize(fine.astype(np.float32) / 255.0, (int(width), int(height)),

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from types import MappingProxyType
+from typing import Literal
 
 import numpy as np
 
@@ -142,6 +143,17 @@ class OscarPlant(Plant):
     altitude : float
         0 for the 3-D arm; a height [m] for the ICANN-91 set-up: the robot exposes θ1 and
         θ3 only, and θ2 keeps the hand at this height.
+    sensor : "pixels" or "features"
+        What the camera gives: rendered images, or (simmel's camera, thesis appendix E) no
+        image but the disc's exact projected centre and area on each frame
+        (``Frame.features``, read by the perceiver ``scene``; the lens effects and the
+        position noise as for pixels; the image is a blank table). A declared condition of
+        the rig; it costs no rendering.
+    frame_edge : bool
+        With ``sensor = "features"``: whether the sensor sees only what lies inside the
+        image (the disc cut at its border); false: the whole disc however near (simmel's
+        unbounded image plane; needs ``distortion = false``, whose polynomial holds within
+        the image only).
     """
 
     adjustable = MappingProxyType({
@@ -157,7 +169,8 @@ class OscarPlant(Plant):
                  object_radius: Meters = 0.025, tilt: bool = True, offset: bool = True,
                  distortion: bool = True, blur: bool = True, noise: bool = True,
                  noise_level: float = 1.0, exact_coverage: bool = False,
-                 altitude: Meters = 0.0) -> None:
+                 altitude: Meters = 0.0, sensor: Literal["pixels", "features"] = "pixels",
+                 frame_edge: bool = True) -> None:
         for key, value in (("max_velocity", max_velocity), ("accel_time", accel_time),
                            ("max_acceleration", max_acceleration),
                            ("object_radius", object_radius)):
@@ -171,6 +184,15 @@ class OscarPlant(Plant):
         if altitude < 0 or altitude > 0.8:
             raise ConfigError(f"must be 0 (3-D) or a height up to 0.8 m, got {altitude}",
                               path="altitude")
+        if sensor not in ("pixels", "features"):
+            raise ConfigError(f"expected 'pixels' or 'features', got {sensor!r}",
+                              path="sensor")
+        if not frame_edge and (sensor != "features" or distortion):
+            raise ConfigError("a camera without a frame edge is a feature sensor without "
+                              "distortion (its polynomial holds within the image only): set "
+                              "sensor = 'features' and distortion = false", path="frame_edge")
+        self.sensor, self.frame_edge = sensor, frame_edge
+        self._blank = np.full((lens.HEIGHT, lens.WIDTH), lens.TABLE, dtype=np.uint8)
         self.altitude = altitude
         self.max_velocity = max_velocity
         self.max_acceleration = max_acceleration
@@ -364,9 +386,17 @@ class OscarPlant(Plant):
         """The newest camera frame (rendered once per 40 ms frame period)."""
         sequence = math.floor(self.time / FRAME_PERIOD + 1e-9)
         if self._frame is None or self._frame.sequence != sequence:
-            image = lens.render(self.camera_pose(), self.object, self.object_radius,
-                                self.effects, self._frame_noise(sequence))
-            self._frame = Frame(t=sequence * FRAME_PERIOD, image=image, sequence=sequence)
+            noise = self._frame_noise(sequence)
+            if self.sensor == "features":
+                features = lens.measure(self.camera_pose(), self.object, self.object_radius,
+                                        self.effects, noise, self.frame_edge)
+                self._frame = Frame(t=sequence * FRAME_PERIOD, image=self._blank,
+                                    sequence=sequence, features=features)
+            else:
+                image = lens.render(self.camera_pose(), self.object, self.object_radius,
+                                    self.effects, noise)
+                self._frame = Frame(t=sequence * FRAME_PERIOD, image=image,
+                                    sequence=sequence)
         return self._frame
 
     def _frame_noise(self, sequence: int) -> np.random.Generator:
