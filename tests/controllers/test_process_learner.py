@@ -142,3 +142,22 @@ def test_a_controller_runs_with_its_learners_in_processes(tmp_path):
         if fields[3] == str(os.getpid()) and fields[2] != "Z":
             mine.append(pid)
     assert not mine
+
+
+def test_weights_set_on_the_controllers_side_reach_the_learner_process():
+    """A loaded state's weights: the process trains on from them (it went on from its own
+    initial weights, and its next round replaced the loaded ones)."""
+    network = Network(1, 5, 1)
+    start = network.initial_weights(np.random.default_rng(0))
+    loaded = start + 3.0
+    learner = ProcessLearner(network, FifoMemory(1, 1, 100), start, evaluations_per_round=1)
+    try:
+        learner.set_weights(loaded)
+        for x in np.linspace(-1, 1, 30):
+            learner.add(np.array([x]), np.array([np.sin(2 * x)]))
+        assert wait_until(lambda: learner.rounds >= 3)
+        trained = learner.weights()
+        assert np.linalg.norm(trained - loaded) < 0.2 * np.linalg.norm(trained - start)
+    finally:
+        learner.close()
+    assert learner._process.returncode == 0

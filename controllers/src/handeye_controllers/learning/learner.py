@@ -253,6 +253,19 @@ class ProcessLearner(Learner):
             log.warning("the learner process sent something unreadable (%s); keeping its "
                         "last weights", exc)
 
+    def set_weights(self, weights: FloatArray) -> None:
+        """Publish ``weights`` here and send them to the learner process, which trains on
+        from them (a loaded state; before, it went on from its own and the next round's
+        weights replaced the loaded ones)."""
+        from handeye_controllers.learning.frames import write_array
+
+        super().set_weights(weights)
+        stdin = self._process.stdin
+        if stdin is None or stdin.closed:
+            return
+        with contextlib.suppress(BrokenPipeError, OSError), self._lock:
+            write_array(stdin, b"W", self._published)
+
     def add(self, x: FloatArray, y: FloatArray, quality: float = 0.0) -> bool:
         from handeye_controllers.learning.frames import write_array
 

@@ -36,14 +36,22 @@ PUBLISH_INTERVAL = 0.005
 
 
 def _receive(stream: IO[bytes], learner: Learner, stop: threading.Event,
-             arrived: threading.Event) -> None:
-    """Put every sample that arrives into the memory until stop or end of input."""
+             arrived: threading.Event, replaced: list[np.ndarray]) -> None:
+    """Put every sample that arrives into the memory until stop or end of input; weights
+    that arrive (a loaded state) go to ``replaced``, taken up before the next round."""
     n_in, n_out = learner.network.n_inputs, learner.network.n_outputs
     try:
         while (frame := read_frame(stream)) is not None and frame[0] != "Q":
             kind, data = frame
             if kind == "F":
                 learner.forget()
+                continue
+            if kind == "W":
+                if data.size != learner.network.n_weights:
+                    raise ValueError(f"expected weights of {learner.network.n_weights} "
+                                     f"values, got {data.size}")
+                replaced.append(np.array(data, dtype=float))
+                arrived.set()
                 continue
             if kind != "S" or data.size != 1 + n_in + n_out:
                 raise ValueError(f"expected a sample of {1 + n_in + n_out} values, got "
@@ -75,12 +83,16 @@ def main() -> int:
                       min_samples=c["min_samples"], weight_decay=c["weight_decay"],
                       refill=c.get("refill", 50))
     stop, arrived = threading.Event(), threading.Event()
-    reader = threading.Thread(target=_receive, args=(source, learner, stop, arrived),
+    replaced: list[np.ndarray] = []  # weights sent while we run (a loaded state)
+    reader = threading.Thread(target=_receive, args=(source, learner, stop, arrived, replaced),
                               daemon=True)
     reader.start()
     seen, published = -1, -math.inf
     try:
         while not stop.is_set():
+            if replaced:  # between rounds: a round under way would overwrite them
+                learner.set_weights(replaced.pop())
+                replaced.clear()
             version = learner.memory.version
             if not learner.train_round():  # too few samples yet
                 arrived.wait(0.05)
