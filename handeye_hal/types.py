@@ -210,7 +210,9 @@ class Frame:
         image = np.array(self.image, dtype=np.uint8)
         image.setflags(write=False)
         object.__setattr__(self, "image", image)
-        object.__setattr__(self, "features", MappingProxyType(dict(self.features)))
+        # a plain dict of read-only arrays (a frame pickles and deep-copies as before)
+        object.__setattr__(self, "features", {str(k): frozen_array(v)
+                                              for k, v in self.features.items()})
 
 
 @dataclass(frozen=True)

@@ -82,11 +82,15 @@ class RemotePlant(Plant):
             from handeye_hal import __version__
             about = self._link.call({"op": "hello", "client": f"handeye-hal {__version__}",
                                      "mode": mode})
+            self._describe(about)
         except BaseException:
-            self._link.close()
+            self._link.close()  # the keep-alive too: nothing holds the rig
             raise
-        # heard while the controller is busy between requests (training, a plot): only a
-        # dead controller process is taken for lost
+
+    def _describe(self, about: Mapping[str, Any]) -> None:
+        """Take the hello answer: the served plant's description; start the keep-alive."""
+        # heard while the controller is busy between requests (training, a plot); a
+        # controller silent past the link's busy limit (hung) is lost all the same
         self._link.start_keepalive(float(about["master_timeout"]) / 4)
         self.served = str(about["plant"])
         """The registered name of the served plant."""
@@ -251,8 +255,8 @@ class RemotePlant(Plant):
         if self._closed:
             return
         self._closed = True
-        super().close()
         try:
+            super().close()
             self._link.call({"op": "bye"}, wait=min(self._link.timeout, 2.0))
         except HandeyeError as exc:
             log.warning("the rig did not take the goodbye: %s", exc)

@@ -37,6 +37,10 @@ def _serve(args: argparse.Namespace) -> int:
     if "plant" not in raw:
         raise ConfigError(f"{path} has no [plant] table: give a scenario, or a file with "
                           "[plant] and its name")
+    if args.record is not None and not args.live:
+        raise ConfigError("--record writes what --live streams: give --live HOST:PORT too")
+    if not args.live_period > 0:
+        raise ConfigError(f"--live-period must be > 0 s, got {args.live_period}")
     config = plugin_table(raw["plant"], "plant", "plants", default_registry)
     plant = construct(config, "plant", default_registry)
     view = _view(plant, args, {"plant": raw["plant"]}) if args.live else None
@@ -68,9 +72,11 @@ def _serve(args: argparse.Namespace) -> int:
     finally:
         for s, handler in previous.items():
             signal.signal(s, handler)
-        server.close()
-        if view is not None:
-            view.close(dict(server.counts))
+        try:
+            server.close()  # the clock stops first: nothing steps the view after
+        finally:
+            if view is not None:
+                view.close(dict(server.counts))
     print(f"stopped: {server.counts['requests']} requests answered, "
           f"{server.counts['refused']} refused, {server.counts['garbage']} unreadable, "
           f"{server.counts['lost']} controllers lost", file=sys.stderr)

@@ -7,6 +7,7 @@ server's errors as this side's classes (:data:`REMOTE_ERRORS`).
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 import uuid
@@ -17,7 +18,11 @@ from handeye_hal import errors
 from handeye_hal.errors import DeviceError, HandeyeError
 from handeye_hal.remote.wire import KEEPALIVE_SUFFIX, WireError, decode, encode
 
-__all__ = ["REMOTE_ERRORS", "RemoteRigError", "RigBusyError", "RigLink"]
+__all__ = ["BUSY_LIMIT", "REMOTE_ERRORS", "RemoteRigError", "RigBusyError", "RigLink"]
+
+BUSY_LIMIT = 30.0
+"""Longest time [s] without a request for which the keep-alive still says the controller
+lives: a controller busier than that (hung) is lost after the server's timeout."""
 
 
 class RemoteRigError(DeviceError):
@@ -54,6 +59,7 @@ class RigLink:
         self._socket.connect(endpoint)
         self._keepalive: threading.Thread | None = None
         self._keepalive_stop = threading.Event()
+        self._last_request = time.monotonic()
         self._next_id = 0
         self.queued: list[dict[str, Any]] = []
         self.unawaited: set[int] = set()
@@ -69,7 +75,7 @@ class RigLink:
         """Given every sensing answer as it is read, late or not (the frame cache)."""
         self.round_trips: list[float] = []
         """Wall time of each answered request's round trip [s], late answers included
-        (counted when they come)."""
+        (timed when they are read)."""
         self._sent_at: dict[int, float] = {}
 
     def send(self, ops: list[dict[str, Any]]) -> int:
@@ -81,6 +87,7 @@ class RigLink:
         except self._zmq.ZMQError as exc:
             raise RemoteRigError(f"cannot send to the rig at {self.endpoint}: {exc}") from exc
         self._sent_at[self._next_id] = time.perf_counter()
+        self._last_request = time.monotonic()
         return self._next_id
 
     def receive(self, request_id: int, wait: float) -> list[Any] | None:
@@ -141,7 +148,8 @@ class RigLink:
 
     def start_keepalive(self, interval: float) -> None:
         """Tell the server every ``interval`` seconds that this controller lives, from a
-        thread with a socket of its own (identity: ours + ``.alive``), until :meth:`close`."""
+        thread with a socket of its own (identity: ours + ``.alive``), until :meth:`close`,
+        while the last request is at most :data:`BUSY_LIMIT` old."""
         if self._keepalive is not None:
             return
         self._keepalive = threading.Thread(target=self._keep_alive, args=(interval,),
@@ -156,11 +164,12 @@ class RigLink:
         socket.connect(self.endpoint)
         try:
             while not self._keepalive_stop.wait(interval):
-                socket.send(encode({"id": 0, "ops": [{"op": "alive"}]}), zmq.NOBLOCK)
+                if time.monotonic() - self._last_request > BUSY_LIMIT:
+                    continue  # hung, not busy: let the server take it for lost
+                with contextlib.suppress(zmq.Again):  # a queue full in an outage: next time
+                    socket.send(encode({"id": 0, "ops": [{"op": "alive"}]}), zmq.NOBLOCK)
                 while socket.poll(0):  # the answers only say it was heard
                     socket.recv(zmq.NOBLOCK)
-        except zmq.ZMQError:
-            pass  # the context is closing
         finally:
             socket.close()
 

@@ -152,7 +152,12 @@ class RigServer:
             log.warning("refused a request: %s", exc)
             return encode({"id": request_id, "error": {"kind": "WireError", "op": None,
                                                        "message": str(exc)}})
-        if ops[0]["op"] == "alive":
+        if any(op["op"] == "alive" for op in ops):
+            if len(ops) > 1:
+                self.counts["garbage"] += 1
+                return encode({"id": request_id, "error": {
+                    "kind": "WireError", "op": None,
+                    "message": "alive comes alone, from the master's keep-alive socket"}})
             return self._alive(identity, request_id)
         if ops[0]["op"] == "hello":
             refusal = self._hello(identity, ops[0])

@@ -13,6 +13,7 @@ Each reset starts the plant's time again; the file's log time then starts again 
 from __future__ import annotations
 
 import dataclasses
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +23,8 @@ from handeye_hal.mcap_log import McapLog
 from handeye_hal.plant import Plant
 
 __all__ = ["ServedView"]
+
+log = logging.getLogger(__name__)
 
 
 class ServedView:
@@ -53,9 +56,22 @@ class ServedView:
         self._last = -1.0
         self.recorded = 0
         """Steps recorded so far."""
+        self.failed: str | None = None
+        """Why the view stopped, if it did."""
 
     def on_step(self, plant: Plant) -> None:
-        """After each step of the plant (the server holds its lock)."""
+        """After each step of the plant (the server holds its lock). A view that fails (its
+        writer died) is logged once and switched off: it never stops the plant's clock,
+        nor the vent of its safe state."""
+        if self.failed is not None:
+            return
+        try:
+            self._record(plant)
+        except Exception as exc:
+            self.failed = str(exc)
+            log.error("the live view stopped: %s; the rig goes on without it", exc)
+
+    def _record(self, plant: Plant) -> None:
         t = plant.time
         if t < self._last:  # a reset: the plant's time starts again
             self._next = t
@@ -69,8 +85,11 @@ class ServedView:
 
     def close(self, report: dict[str, Any]) -> None:
         """Finish the file with ``report`` (the server's counts) as its ``served``
-        metadata."""
-        self._log.finish({"served": report})
+        metadata (a failed view's writer is reaped, its error logged)."""
+        try:
+            self._log.finish({"served": report})
+        except OSError as exc:
+            log.error("the live view's recording could not be finished: %s", exc)
 
 
 def _newest_frame(camera: Camera | None) -> Any:

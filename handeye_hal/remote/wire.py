@@ -1,9 +1,9 @@
-"""The rig protocol's wire format (version 1): msgpack messages with checked contents.
+"""The rig protocol's wire format (version 2): msgpack messages with checked contents.
 
-A request is a map ``{"v": 1, "id": n, "ops": [op, ...]}``, each op a map with its name
+A request is a map ``{"v": 2, "id": n, "ops": [op, ...]}``, each op a map with its name
 under ``"op"`` and its arguments; the server runs the ops in order and answers
-``{"v": 1, "id": n, "results": [result, ...]}`` (one result per op, ``None`` for ops
-without one) or, at the first op that fails, ``{"v": 1, "id": n, "error": {"kind": ...,
+``{"v": 2, "id": n, "results": [result, ...]}`` (one result per op, ``None`` for ops
+without one) or, at the first op that fails, ``{"v": 2, "id": n, "error": {"kind": ...,
 "message": ..., "op": index}}``. :data:`OPS` is the schema of every op's arguments; a
 message with another version, an unknown op, a missing, unexpected or mistyped argument is
 refused before anything runs (:class:`WireError`). docs/rigs.md lists them.

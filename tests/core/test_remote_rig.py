@@ -173,6 +173,24 @@ def test_a_busy_controller_is_kept_alive_and_a_strangers_keepalive_is_refused():
             plant.close()
 
 
+def test_a_hung_controller_is_lost_after_the_busy_limit(monkeypatch):
+    """The keep-alive speaks for a busy controller only so long: one silent past the
+    link's busy limit is taken for lost, the plant goes to its safe state."""
+    from handeye_hal.remote import link
+
+    monkeypatch.setattr(link, "BUSY_LIMIT", 0.3)
+    with served("fake-arm") as server:  # master_timeout 0.5 s
+        plant = RemotePlant(endpoint=server.endpoint)
+        try:
+            plant.reset(0)
+            assert wait_until(lambda: server.counts["lost"] == 1, timeout=5)
+        finally:
+            plant._link.close()
+            plant._closed = True
+            for device in plant.devices.present().values():
+                device.close()
+
+
 def test_a_server_that_dies_fails_the_run_within_the_timeout_with_its_log_whole(tmp_path):
     server = subprocess.Popen(
         [sys.executable, "-m", "handeye_hal.cli", "rig", "serve",

@@ -174,6 +174,18 @@ def test_a_bad_arm_is_refused_naming_what_is_wrong(change, message):
         ArmPlant(**options)
 
 
+def test_a_pose_the_level_joints_cannot_level_is_refused(made):
+    """With joint 4 controlled too, OSCAR's joint 5 alone cannot keep the camera down once
+    joint 4 turns: the plant says so instead of pointing the camera elsewhere."""
+    arm = made(**{**OSCAR, "controlled": ("joint1", "joint2", "joint3", "joint4"),
+                  "lower": (-1.5, -1.5, 1.2, -1.5), "upper": (1.5, 0.3, 3.4, 1.5),
+                  "home": (0.0, -0.81, 2.84, 0.0)})
+    arm.place_robot(np.array([0.0, -0.81, 2.84, 1.0]))
+    with pytest.raises(ConfigError, match=r"cannot turn the hand camera straight down at "
+                                          r"joint1, joint2, joint3, joint4 = .* \(off by 49"):
+        arm.camera_pose()
+
+
 def test_a_missing_urdf_or_package_is_one_line(tmp_path):
     with pytest.raises(ConfigError, match="no package 'no-such-robots'"):
         ArmPlant(urdf="package://no-such-robots/arm.urdf")

@@ -90,9 +90,11 @@ def main() -> int:
     seen, published = -1, -math.inf
     try:
         while not stop.is_set():
-            if replaced:  # between rounds: a round under way would overwrite them
-                learner.set_weights(replaced.pop())
-                replaced.clear()
+            latest = None
+            while replaced:  # between rounds (a round under way would overwrite them); the
+                latest = replaced.pop(0)  # newest wins, none is lost to a race
+            if latest is not None:
+                learner.set_weights(latest)
             version = learner.memory.version
             if not learner.train_round():  # too few samples yet
                 arrived.wait(0.05)

@@ -57,7 +57,8 @@ __all__ = ["ArmPlant", "look_at"]
 FRAME_PERIOD = 0.04
 """A frame every 40 ms, as OSCAR's camera."""
 LEVEL_TOLERANCE = 1e-6
-"""Largest misalignment of the hand camera's axis from straight down at home [rad]."""
+"""Largest misalignment of the hand camera's axis from straight down the level joints may
+leave [rad]; beyond it the plant refuses the pose (at home: the set-up)."""
 REACH_TOLERANCE = 1e-4
 """Largest distance of a placed hand from the asked position [m]."""
 LEVEL_ITERATIONS = 20
@@ -258,12 +259,7 @@ class ArmPlant(Plant):
     # -- configuration ----------------------------------------------------------------------
     def _check_level(self) -> None:
         """Refuse level joints that cannot turn the camera straight down at home."""
-        self._link_frames()  # solves them there
-        if self._level.size and self._misalignment(self._level_values) > LEVEL_TOLERANCE:
-            raise ConfigError(f"the level joints {', '.join(self.level)} cannot turn the hand "
-                              f"camera straight down at home (off by "
-                              f"{math.degrees(self._misalignment(self._level_values)):.2g}°); "
-                              "change hold, camera_rpy or the level joints")
+        self._link_frames()  # solves them there, and refuses a pose they cannot level
 
     def _split_joints(self, controlled: tuple[str, ...], level: tuple[str, ...],
                       hold: dict[str, float]) -> None:
@@ -275,7 +271,7 @@ class ArmPlant(Plant):
                 raise ConfigError(f"{', '.join(map(repr, unknown))} not a joint of "
                                   f"{self.chain.name} (joints: {', '.join(names)})", path=key)
         both = set(controlled) & set(level) | (set(controlled) | set(level)) & set(hold)
-        if both or len(set(controlled)) < len(controlled):
+        if both or len(set(controlled)) < len(controlled) or len(set(level)) < len(level):
             raise ConfigError(f"a joint may be in one of controlled, level and hold only "
                               f"({', '.join(sorted(both)) or 'a repeat'})", path="controlled")
         for joint, value in hold.items():
@@ -449,6 +445,13 @@ class ArmPlant(Plant):
             return self._cached[1]
         if self._level.size:
             self._level_values = self._solve_level(actual, self._level_values)
+            off = self._misalignment(self._level_values, actual)
+            if off > LEVEL_TOLERANCE:
+                raise ConfigError(
+                    f"the level joints {', '.join(self.level)} cannot turn the hand camera "
+                    f"straight down at {', '.join(self.controlled)} = "
+                    f"{np.round(actual, 4).tolist()} (off by {math.degrees(off):.2g}°); "
+                    "narrow the controlled joints' ranges or choose other level joints")
         frames = self.chain.link_frames(self._full(actual, self._level_values
                                                    + self._level_error))
         self._cached = (key, frames)
@@ -523,8 +526,10 @@ class ArmPlant(Plant):
         fit = least_squares(residual, np.clip(start, *bounds), bounds=bounds, xtol=1e-12,
                             ftol=1e-12, gtol=1e-12)
         if np.linalg.norm(fit.fun) > REACH_TOLERANCE:
+            tilt = math.degrees(2 * math.asin(min(1.0, np.linalg.norm(fit.fun[3:]) / 2)))
             raise ValueError(f"position {target.tolist()} m is out of the arm's reach "
-                             f"(nearest {np.linalg.norm(fit.fun[:3]) * 1000:.1f} mm off)")
+                             f"(nearest {np.linalg.norm(fit.fun[:3]) * 1000:.1f} mm off, the "
+                             f"camera {tilt:.2g}° from straight down)")
         self.place_robot(fit.x[:n])
         self._level_values = fit.x[n:]
 

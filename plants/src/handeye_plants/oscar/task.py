@@ -152,10 +152,12 @@ class PositioningTask(Task):
         the grasp position, measured by the controller's perceiver."""
         plant = self._plant
         saved = plant.get_state()
-        plant.place_object(*self.goal_place)
-        plant.place_hand(np.array([*self.goal_place, self.grasp_height]))
-        seen = self.perception.measure(self.perceiver, plant.render_view())
-        plant.set_state(saved)
+        try:
+            plant.place_object(*self.goal_place)
+            plant.place_hand(np.array([*self.goal_place, self.grasp_height]))
+            seen = self.perception.measure(self.perceiver, plant.render_view())
+        finally:
+            plant.set_state(saved)
         if not seen["visible"]:
             raise ConfigError(f"the perceiver {self.perceiver!r} does not see the object from "
                               "the grasp position; check its threshold", path="perceiver")
