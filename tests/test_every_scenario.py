@@ -30,6 +30,7 @@ SHORTENED = {
     "soft-infinity-scarce": ["duration=30.0"],
     "soft-infinity-broyden": ["duration=30.0"],
     "oscar-time-to-contact": ["task.trials=10", "task.last=5"],
+    "oscar-time-to-contact-thesis": ["task.trials=10", "task.last=5"],
 }
 PRETRAINED = {"soft-point-to-point", "soft-fixation-push", "soft-infinity-scarce",
               "soft-infinity-broyden",
