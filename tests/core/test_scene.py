@@ -25,7 +25,7 @@ def test_a_task_on_a_plant_without_its_capabilities_is_refused_at_build_time():
     message = str(error.value)
     assert "\n" not in message
     assert "oscar-positioning" in message and "FakeArmPlant" in message
-    assert "place_object, place_robot, render_view" in message and "offers none" in message
+    assert "place_object, place_hand, render_view" in message and "offers none" in message
 
 
 class Pretends(FakeArmPlant):
