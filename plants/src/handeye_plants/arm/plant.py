@@ -32,30 +32,24 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from handeye_hal.arrays import FloatArray, as_vector
-from handeye_hal.devices import Camera, Robot
 from handeye_hal.errors import ConfigError
 from handeye_hal.plant import Adjustable, DeviceSet, Plant
 from handeye_hal.signals import Signal
 from handeye_hal.types import (
-    CameraIntrinsics,
-    CommandMode,
     Frame,
-    JointCommand,
-    JointLimits,
-    JointState,
 )
 from handeye_hal.units import Meters, Radians, RadiansPerSecond, Seconds, Unit
-from handeye_plants.arm.chain import Chain, motion
+from handeye_plants.arm.chain import Chain
+from handeye_plants.arm.devices import FRAME_PERIOD, ArmCamera, ArmRobot
 from handeye_plants.arm.dh import TABLES, load_dh
+from handeye_plants.arm.frames import look_at, offset_pose
 from handeye_plants.arm.urdf import load_urdf
 from handeye_plants.oscar import camera as lens
 from handeye_plants.oscar.trajectory import InterruptClock, TrajectoryGenerator
 from handeye_plants.rng_state import rng_from_words, rng_words
 
-__all__ = ["ArmPlant", "look_at"]
+__all__ = ["ArmPlant", "look_at"]  # look_at: re-exported for tests and users
 
-FRAME_PERIOD = 0.04
-"""A frame every 40 ms, as OSCAR's camera."""
 LEVEL_TOLERANCE = 1e-6
 """Largest misalignment of the hand camera's axis from straight down the level joints may
 leave [rad]; beyond it the plant refuses the pose (at home: the set-up)."""
@@ -66,90 +60,11 @@ LEVEL_ITERATIONS = 20
 DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def look_at(position: FloatArray, target: FloatArray) -> FloatArray:
-    """``T_base_camera`` (4, 4) of a camera at ``position`` (3,) [m] looking at ``target``
-    (3,): z forward, image y as close to the base's −z as the view allows."""
-    z = np.asarray(target, dtype=float) - np.asarray(position, dtype=float)
-    if not np.linalg.norm(z) > 0:
-        raise ConfigError("a fixed camera must look at a point other than its position")
-    z /= np.linalg.norm(z)
-    up = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.999 else np.array([1.0, 0.0, 0.0])
-    y = -up + (up @ z) * z
-    y /= np.linalg.norm(y)
-    pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([np.cross(y, z), y, z])
-    pose[:3, 3] = position
-    return pose
-
-
 def _table(dh: str) -> Path:
     """The DH table file ``dh`` names: a path, or the name of a shipped table (``oscar6``)."""
     path = Path(dh).expanduser()
     shipped = TABLES / f"{dh}.toml"
     return shipped if not path.exists() and shipped.is_file() else path
-
-
-def _rpy(xyz: FloatArray, rpy: FloatArray) -> FloatArray:
-    """The URDF-style transform: a shift ``xyz`` [m], then turns about x, y, z [rad]
-    (R = Rz(yaw) · Ry(pitch) · Rx(roll))."""
-    pose = (motion("revolute", np.array([0.0, 0.0, 1.0]), float(rpy[2]))
-            @ motion("revolute", np.array([0.0, 1.0, 0.0]), float(rpy[1]))
-            @ motion("revolute", np.array([1.0, 0.0, 0.0]), float(rpy[0])))
-    pose[:3, 3] = xyz
-    return pose
-
-
-class ArmRobot(Robot):
-    """The controlled joints, with interruptible set-points or accelerations."""
-
-    def __init__(self, plant: ArmPlant) -> None:
-        super().__init__("arm.robot")
-        self._plant = plant
-        n = len(plant.controlled)
-        self._limits = JointLimits(plant.lower, plant.upper, np.full(n, plant.max_velocity),
-                                   np.full(n, plant.max_acceleration))
-
-    @property
-    def joint_names(self) -> tuple[str, ...]:
-        return self._plant.controlled
-
-    @property
-    def joint_limits(self) -> JointLimits:
-        return self._limits
-
-    @property
-    def command_modes(self) -> frozenset[CommandMode]:
-        return frozenset({CommandMode.POSITION, CommandMode.ACCELERATION})
-
-    def _read_state(self) -> JointState:
-        p = self._plant
-        return JointState(t=p.time, q=p.trajectory.q.copy(), dq=p.trajectory.dq.copy())
-
-    def _command(self, command: JointCommand) -> None:
-        if command.mode is CommandMode.ACCELERATION:
-            self._plant.trajectory.set_acceleration(command.values)
-        else:
-            self._plant.set_target(command.values)
-
-
-class ArmCamera(Camera):
-    """One of the arm plant's cameras (the hand's or a fixed one), OSCAR's lens."""
-
-    def __init__(self, plant: ArmPlant, which: str) -> None:
-        super().__init__(f"arm.{which}")
-        self._plant, self._which = plant, which
-        k = np.array([[lens.FOCAL, 0, lens.WIDTH / 2], [0, lens.FOCAL, lens.HEIGHT / 2],
-                      [0, 0, 1.0]])
-        self._intrinsics = CameraIntrinsics(width=lens.WIDTH, height=lens.HEIGHT, K=k,
-                                            distortion=np.array([lens.K1, lens.K2]),
-                                            frame_period=FRAME_PERIOD)
-
-    @property
-    def intrinsics(self) -> CameraIntrinsics:
-        return self._intrinsics
-
-    def _capture(self) -> Frame:
-        return self._plant.frame(self._which)
 
 
 class ArmPlant(Plant):
@@ -239,7 +154,7 @@ class ArmPlant(Plant):
             raise ConfigError(f"{camera_link!r} is not a link of {self.chain.name} (links: "
                               f"{', '.join(links)})", path="camera_link")
         self._camera_index = links.index(camera_link) if camera_link else len(links) - 1
-        self._in_link = _rpy(np.array(camera_offset, dtype=float),
+        self._in_link = offset_pose(np.array(camera_offset, dtype=float),
                              np.array(camera_rpy, dtype=float))
         self.fixed = self._fixed_cameras(fixed_cameras)
         if camera != "hand" and camera not in self.fixed:

@@ -21,8 +21,9 @@ import cv2
 import numpy as np
 
 from handeye_hal.arrays import FloatArray
+from handeye_hal.types import CameraIntrinsics
 
-__all__ = ["LensEffects", "measure", "render", "project"]
+__all__ = ["LensEffects", "intrinsics", "measure", "render", "project"]
 
 WIDTH, HEIGHT = 512, 480
 FOCAL = 700.0
@@ -46,6 +47,14 @@ class LensEffects:
     """Factor on the position noise (thesis 5.6.1's level l; 1 is chapter 3's)."""
     exact_coverage: bool = False
     """Pixels take the disc's exact share of their area (else OpenCV's anti-aliasing)."""
+
+
+def intrinsics(frame_period: float) -> CameraIntrinsics:
+    """The camera's size, matrix (focal length, the geometric image centre) and radial
+    distortion, with a frame every ``frame_period`` [s]."""
+    k = np.array([[FOCAL, 0, WIDTH / 2], [0, FOCAL, HEIGHT / 2], [0, 0, 1.0]])
+    return CameraIntrinsics(width=WIDTH, height=HEIGHT, K=k, distortion=np.array([K1, K2]),
+                            frame_period=frame_period)
 
 
 SUPERSAMPLE = 8

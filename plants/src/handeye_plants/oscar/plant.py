@@ -103,11 +103,7 @@ class OscarCamera(Camera):
     def __init__(self, plant: OscarPlant) -> None:
         super().__init__("oscar.camera")
         self._plant = plant
-        k = np.array([[lens.FOCAL, 0, lens.WIDTH / 2], [0, lens.FOCAL, lens.HEIGHT / 2],
-                      [0, 0, 1.0]])
-        self._intrinsics = CameraIntrinsics(width=lens.WIDTH, height=lens.HEIGHT, K=k,
-                                            distortion=np.array([lens.K1, lens.K2]),
-                                            frame_period=FRAME_PERIOD)
+        self._intrinsics = lens.intrinsics(FRAME_PERIOD)
 
     @property
     def intrinsics(self) -> CameraIntrinsics:
